@@ -1,0 +1,35 @@
+"""find-gcp's exceptions: one root class, each also a builtin so callers may catch either.
+
+Messages say what went wrong, where (file and line when there is one) and, where it helps, how
+to fix it: ``coords.csv:14: expected 4 columns (label x y z), got 3``.
+"""
+
+from __future__ import annotations
+
+
+class FindGcpError(Exception):
+    """Root of every error find-gcp raises on purpose."""
+
+
+class ConfigError(FindGcpError, ValueError):
+    """A setting, flag, preset or job file is wrong."""
+
+
+class CoordinateFileError(FindGcpError, ValueError):
+    """A GCP coordinate file cannot be used; the message names the file and line."""
+
+
+class CrsError(FindGcpError, ValueError):
+    """A coordinate reference system cannot be understood or is unusable for the target."""
+
+
+class ImageReadError(FindGcpError, OSError):
+    """An image file cannot be read or decoded."""
+
+
+class OutputError(FindGcpError, ValueError):
+    """An output cannot be written as asked (for example ODM output without coordinates)."""
+
+
+class CalibrationError(FindGcpError, RuntimeError):
+    """A camera cannot be calibrated from the given views, or a camera model file is bad."""
