@@ -1,0 +1,167 @@
+"""ArUco marker dictionaries: every OpenCV predefined one, and Find-GCP's 3x3 set.
+
+A dictionary can be named three ways, all case-insensitive:
+
+- OpenCV's name: ``DICT_4X4_100``, ``DICT_APRILTAG_36h11`` (the ``DICT_`` prefix may be left out);
+- Find-GCP's number (``gcp_find.py -d N``), which is OpenCV's own enum value: 0 = ``DICT_4X4_50`` ...
+  21 = ``DICT_ARUCO_MIP_36h12``;
+- ``99``, ``3x3`` or ``DICT_3X3_32``: the 32 markers of 3x3 cells that Find-GCP generates with
+  ``cv2.aruco.extendDictionary(32, 3)``.
+
+Markers of that 3x3 set have been printed and laid out on survey sites, so they must be read
+exactly as Find-GCP reads them. OpenCV generates the set from a random generator at run time;
+an OpenCV release that changed the generator would silently change every id. So the bits are
+frozen here (``_DICT_3X3_32_BITS``) and a test checks that they still equal OpenCV's generator.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import List, Tuple, Union
+
+import cv2
+import numpy as np
+
+from .errors import ConfigError
+
+logger = logging.getLogger(__name__)
+
+#: Find-GCP's number for its 3x3 dictionary
+FIND_GCP_3X3_NUMBER = 99
+DICT_3X3_32 = "DICT_3X3_32"
+
+# OpenCV's predefined dictionaries in enum order; the index is Find-GCP's -d number.
+_PREDEFINED = (
+    "DICT_4X4_50", "DICT_4X4_100", "DICT_4X4_250", "DICT_4X4_1000",
+    "DICT_5X5_50", "DICT_5X5_100", "DICT_5X5_250", "DICT_5X5_1000",
+    "DICT_6X6_50", "DICT_6X6_100", "DICT_6X6_250", "DICT_6X6_1000",
+    "DICT_7X7_50", "DICT_7X7_100", "DICT_7X7_250", "DICT_7X7_1000",
+    "DICT_ARUCO_ORIGINAL",
+    "DICT_APRILTAG_16h5", "DICT_APRILTAG_25h9", "DICT_APRILTAG_36h10", "DICT_APRILTAG_36h11",
+    "DICT_ARUCO_MIP_36h12",
+)
+
+# The 32 markers of cv2.aruco.extendDictionary(32, 3) (OpenCV 4.8 and 5.1 agree), row-major
+# cells of the 3x3 inner grid, 1 = white. Frozen: see the module docstring.
+_DICT_3X3_32_BITS = (
+    "011110010", "100010111", "110100101", "100001101", "011001010", "000110101", "011111011",
+    "011001111", "110100010", "001000001", "001111110", "101110010", "000011010", "100101100",
+    "001001000", "111110000", "111011110", "001111000", "110001001", "101101010", "001010000",
+    "011010100", "000001100", "000000110", "111110101", "010000100", "111010000", "000010101",
+    "100100010", "001011110", "010000011", "101110001",
+)
+
+
+@dataclass(frozen=True)
+class DictionaryInfo:
+    """A dictionary's names, for listing and for messages."""
+
+    name: str
+    #: Find-GCP's -d number
+    number: int
+    marker_size: int
+    n_markers: int
+
+
+def _canonical(name: str) -> str:
+    upper = name.strip().upper()
+    if not upper.startswith("DICT_"):
+        upper = "DICT_" + upper
+    return upper
+
+
+_BY_UPPER = {n.upper(): n for n in _PREDEFINED}
+_BY_UPPER[DICT_3X3_32] = DICT_3X3_32
+
+
+def resolve_name(value: Union[str, int]) -> str:
+    """Canonical dictionary name for any accepted spelling: ``1``, ``"1"``, ``"dict_4x4_100"``, ``"3x3"``."""
+    if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
+        number = int(value)
+    else:
+        text = str(value).strip()
+        if text.lstrip("-").isdigit():
+            number = int(text)
+        elif text.lower() in ("3x3", "3x3_32"):
+            return DICT_3X3_32
+        else:
+            name = _BY_UPPER.get(_canonical(text))
+            if name is None:
+                import difflib
+
+                hint = difflib.get_close_matches(_canonical(text), list(_BY_UPPER), n=1)
+                raise ConfigError(
+                    f"unknown marker dictionary {value!r}"
+                    + (f"; did you mean {_BY_UPPER[hint[0]]!r}?" if hint else "")
+                    + " (find-gcp detect --list shows them all)"
+                )
+            return name
+    if number == FIND_GCP_3X3_NUMBER:
+        return DICT_3X3_32
+    if 0 <= number < len(_PREDEFINED):
+        return _PREDEFINED[number]
+    raise ConfigError(
+        f"unknown marker dictionary number {number}: use 0-{len(_PREDEFINED) - 1} "
+        f"(OpenCV's predefined dictionaries) or {FIND_GCP_3X3_NUMBER} (Find-GCP's 3x3 set)"
+    )
+
+
+def dictionary_number(name: str) -> int:
+    """Find-GCP's -d number of a dictionary."""
+    name = resolve_name(name)
+    if name == DICT_3X3_32:
+        return FIND_GCP_3X3_NUMBER
+    return _PREDEFINED.index(name)
+
+
+def bits_3x3() -> np.ndarray:
+    """The frozen 3x3 set as a (32, 3, 3) uint8 array of cells (1 = white)."""
+    return np.array([[int(c) for c in row] for row in _DICT_3X3_32_BITS], dtype=np.uint8).reshape(32, 3, 3)
+
+
+@lru_cache(maxsize=None)
+def _build(name: str) -> "cv2.aruco.Dictionary":
+    if name == DICT_3X3_32:
+        bits = bits_3x3()
+        byte_list = np.concatenate(
+            [cv2.aruco.Dictionary.getByteListFromBits(b) for b in bits], axis=0
+        )
+        # maxCorrectionBits 0: the set's minimum distance is 1, so no error can be corrected
+        # (the same value extendDictionary computes for it).
+        return cv2.aruco.Dictionary(byte_list, 3, 0)
+    return cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, name))
+
+
+def get_dictionary(value: Union[str, int]) -> "cv2.aruco.Dictionary":
+    """The OpenCV dictionary for any accepted spelling (see the module docstring).
+
+    The returned object is shared: do not modify it.
+    """
+    return _build(resolve_name(value))
+
+
+def marker_bits(value: Union[str, int], marker_id: int) -> np.ndarray:
+    """The inner cells of one marker, (n, n) uint8 with 1 = white, in the marker's own orientation."""
+    d = get_dictionary(value)
+    n_markers = int(np.asarray(d.bytesList).shape[0])
+    if not 0 <= marker_id < n_markers:
+        raise ConfigError(f"marker id {marker_id} is not in {resolve_name(value)} (ids 0-{n_markers - 1})")
+    bits = cv2.aruco.Dictionary.getBitsFromByteList(d.bytesList[marker_id : marker_id + 1], d.markerSize)
+    return np.asarray(bits, dtype=np.uint8).reshape(d.markerSize, d.markerSize)
+
+
+def info(value: Union[str, int]) -> DictionaryInfo:
+    name = resolve_name(value)
+    d = get_dictionary(name)
+    return DictionaryInfo(name, dictionary_number(name), int(d.markerSize), int(np.asarray(d.bytesList).shape[0]))
+
+
+def list_dictionaries() -> List[DictionaryInfo]:
+    """Every dictionary, in Find-GCP number order (the 3x3 set, 99, last)."""
+    return [info(n) for n in _PREDEFINED] + [info(DICT_3X3_32)]
+
+
+def all_names() -> Tuple[str, ...]:
+    return _PREDEFINED + (DICT_3X3_32,)
