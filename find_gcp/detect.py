@@ -1,0 +1,467 @@
+"""ArUco marker detection: settings (``DetectorConfig``), presets and the ``Detector``.
+
+This is the only module that calls ``cv2.aruco`` marker detection. OpenCV's API drifted between
+4.7 and 5.x (``ArucoDetector`` objects, ``ids`` shaped (N, 1) or (N,), new parameters such as
+``relativeCornerRefinmentWinSize``); every difference is absorbed here.
+
+Settings are layered, each layer overriding the one before:
+built-in defaults (OpenCV's own) < preset < ``--aruco_params`` JSON file < command-line flags.
+
+Parameter names: ``DetectorConfig`` uses snake_case (``min_marker_perimeter_rate``); files may use
+OpenCV's names too (``minMarkerPerimeterRate``), which is what Find-GCP's ``--aruco_params`` JSON
+files contain. The two spellings convert mechanically (``opencv_name`` / ``python_name``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import json
+import logging
+import math
+import os
+import re
+from dataclasses import dataclass, fields
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
+
+import cv2
+import numpy as np
+
+from . import dictionaries
+from .errors import ConfigError
+from .types import ImageResult, MarkerDetection, Problem
+
+logger = logging.getLogger(__name__)
+
+#: cornerRefinementMethod values by name (OpenCV's CORNER_REFINE_*); numbers are accepted too
+CORNER_REFINEMENT = {"none": 0, "subpix": 1, "contour": 2, "apriltag": 3}
+
+
+@dataclass(frozen=True)
+class DetectorConfig:
+    """Everything that decides which markers are found and where.
+
+    Each ArUco field mirrors one ``cv2.aruco.DetectorParameters`` field; ``None`` leaves
+    OpenCV's own default of the installed version (they differ between versions:
+    ``minMarkerDistanceRate`` is 0.05 in 4.8 and 0.125 in 5.x).
+    """
+
+    #: marker dictionary, canonical name (see ``find_gcp.dictionaries``)
+    dictionary: str = "DICT_4X4_100"
+    #: the preset these values started from, kept for provenance
+    preset: str = "opencv"
+
+    adaptive_thresh_constant: Optional[float] = None
+    adaptive_thresh_win_size_max: Optional[int] = None
+    adaptive_thresh_win_size_min: Optional[int] = None
+    adaptive_thresh_win_size_step: Optional[int] = None
+    april_tag_critical_rad: Optional[float] = None
+    april_tag_deglitch: Optional[int] = None
+    april_tag_max_line_fit_mse: Optional[float] = None
+    april_tag_max_nmaxima: Optional[int] = None
+    april_tag_min_cluster_pixels: Optional[int] = None
+    april_tag_min_white_black_diff: Optional[int] = None
+    april_tag_quad_decimate: Optional[float] = None
+    april_tag_quad_sigma: Optional[float] = None
+    corner_refinement_max_iterations: Optional[int] = None
+    #: 0 none, 1 subpix, 2 contour, 3 apriltag (names accepted in files and flags)
+    corner_refinement_method: Optional[int] = None
+    corner_refinement_min_accuracy: Optional[float] = None
+    corner_refinement_win_size: Optional[int] = None
+    detect_inverted_marker: Optional[bool] = None
+    error_correction_rate: Optional[float] = None
+    marker_border_bits: Optional[int] = None
+    max_erroneous_bits_in_border_rate: Optional[float] = None
+    max_marker_perimeter_rate: Optional[float] = None
+    min_corner_distance_rate: Optional[float] = None
+    min_distance_to_border: Optional[int] = None
+    #: OpenCV >= 4.9 only
+    min_group_distance: Optional[float] = None
+    min_marker_distance_rate: Optional[float] = None
+    min_marker_length_ratio_original_img: Optional[float] = None
+    #: smallest marker perimeter as a fraction of the image's larger side
+    min_marker_perimeter_rate: Optional[float] = None
+    min_otsu_std_dev: Optional[float] = None
+    min_side_length_canonical_img: Optional[int] = None
+    #: fraction of each cell's margin ignored when reading its colour
+    perspective_remove_ignored_margin_per_cell: Optional[float] = None
+    perspective_remove_pixel_per_cell: Optional[int] = None
+    polygonal_approx_accuracy_rate: Optional[float] = None
+    #: OpenCV >= 4.9 only (OpenCV's own spelling: "Refinment")
+    relative_corner_refinment_win_size: Optional[float] = None
+    use_aruco3_detection: Optional[bool] = None
+    #: OpenCV >= 4.10 only
+    valid_bit_id_threshold: Optional[float] = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "dictionary", dictionaries.resolve_name(self.dictionary))
+        for f in aruco_fields():
+            value = getattr(self, f.name)
+            if value is not None:
+                object.__setattr__(self, f.name, _coerce(f.name, value, "DetectorConfig"))
+
+    def replace(self, **changes: Any) -> "DetectorConfig":
+        """A copy with some settings changed (names checked, values validated)."""
+        _check_names(changes, "DetectorConfig.replace")
+        return dataclasses.replace(self, **changes)
+
+    def aruco_values(self) -> Dict[str, Any]:
+        """The ArUco settings that are set (not None), by OpenCV name."""
+        return {opencv_name(f.name): getattr(self, f.name) for f in aruco_fields() if getattr(self, f.name) is not None}
+
+    def to_dict(self) -> Dict[str, Any]:
+        """Plain data for summaries, caches and provenance."""
+        return {"dictionary": self.dictionary, "preset": self.preset, **self.aruco_values()}
+
+
+_NON_ARUCO = ("dictionary", "preset")
+
+
+def aruco_fields() -> Tuple[dataclasses.Field, ...]:
+    return tuple(f for f in fields(DetectorConfig) if f.name not in _NON_ARUCO)
+
+
+def opencv_name(python_name: str) -> str:
+    """``min_marker_perimeter_rate`` -> ``minMarkerPerimeterRate``."""
+    head, *rest = python_name.split("_")
+    return head + "".join(part[:1].upper() + part[1:] for part in rest)
+
+
+def python_name(name: str) -> str:
+    """``minMarkerPerimeterRate`` -> ``min_marker_perimeter_rate`` (snake_case passes through)."""
+    return re.sub(r"(?<!^)(?=[A-Z])", "_", name).lower()
+
+
+_TYPES_BY_NAME = {"Optional[bool]": bool, "Optional[int]": int, "Optional[float]": float}
+_FIELD_TYPES = {f.name: _TYPES_BY_NAME[str(f.type)] for f in fields(DetectorConfig) if f.name not in _NON_ARUCO}
+
+
+def _coerce(name: str, value: Any, source: str) -> Any:
+    """Validate one ArUco setting's value against its type; ``source`` goes into the message."""
+    kind = _FIELD_TYPES[name]
+    label = f"{source}: {opencv_name(name)}"
+    if name == "corner_refinement_method" and isinstance(value, str):
+        key = value.strip().lower().replace("corner_refine_", "")
+        if key in CORNER_REFINEMENT:
+            return CORNER_REFINEMENT[key]
+        if not key.isdigit():
+            raise ConfigError(f"{label}: expected one of {', '.join(CORNER_REFINEMENT)} or 0-3, got {value!r}")
+        value = int(key)
+    if kind is bool:
+        if isinstance(value, (bool, np.bool_)):
+            return bool(value)
+        if isinstance(value, (int, np.integer)) and value in (0, 1):
+            return bool(value)
+        raise ConfigError(f"{label}: expected true or false, got {value!r}")
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ConfigError(f"{label}: expected a number, got {value!r}")
+    if kind is int:
+        if float(value) != int(value):
+            raise ConfigError(f"{label}: expected a whole number, got {value!r}")
+        value = int(value)
+        if name == "corner_refinement_method" and value not in CORNER_REFINEMENT.values():
+            raise ConfigError(f"{label}: expected 0 (none), 1 (subpix), 2 (contour) or 3 (apriltag), got {value}")
+        return value
+    value = float(value)
+    if not math.isfinite(value):
+        raise ConfigError(f"{label}: expected a finite number, got {value!r}")
+    return value
+
+
+def _check_names(values: Mapping[str, Any], source: str) -> None:
+    known = set(_FIELD_TYPES) | set(_NON_ARUCO)
+    for key in values:
+        if key not in known:
+            raise ConfigError(_unknown_key_message(key, source))
+
+
+def _unknown_key_message(key: str, source: str) -> str:
+    names = [opencv_name(n) for n in _FIELD_TYPES]
+    hint = difflib.get_close_matches(key, names + list(_FIELD_TYPES), n=1, cutoff=0.6)
+    return (
+        f"{source}: unknown detector setting {key!r}"
+        + (f"; did you mean {hint[0]!r}?" if hint else "")
+        + " (find-gcp detect --list shows every setting)"
+    )
+
+
+def normalise_settings(values: Mapping[str, Any], source: str) -> Dict[str, Any]:
+    """OpenCV- or snake_case-named settings -> validated ``DetectorConfig`` keyword arguments."""
+    out: Dict[str, Any] = {}
+    for key, value in values.items():
+        name = python_name(key) if key not in _FIELD_TYPES else key
+        if name == "dictionary":
+            out[name] = dictionaries.resolve_name(value)
+            continue
+        if name not in _FIELD_TYPES:
+            raise ConfigError(_unknown_key_message(key, source))
+        out[name] = _coerce(name, value, source)
+    return out
+
+
+# Presets: the field lessons behind each value are in the comments, they are the point.
+PRESETS: Dict[str, Dict[str, Any]] = {
+    # OpenCV's defaults of the installed version, untouched (what Find-GCP uses without flags).
+    "opencv": {},
+    # Drone photos, from the BJMC 2021 field study (Siki & Takacs):
+    "drone": {
+        # markers in drone photos are 15-40 px; OpenCV's 0.03 drops anything under ~40 px on a
+        # 5472 px wide photo, 0.01 keeps markers down to ~14 px
+        "min_marker_perimeter_rate": 0.01,
+        # sun burns white cells and blurs their edges into black ones: read only each cell's middle
+        "perspective_remove_ignored_margin_per_cell": 0.33,
+        # sub-pixel corners; the centre is then the projective centre of the refined quad
+        "corner_refinement_method": CORNER_REFINEMENT["subpix"],
+        # small markers have cells of 3-6 px: a larger window would reach across a cell and pull
+        # the corner towards the next edge
+        "corner_refinement_win_size": 3,
+    },
+}
+
+DEFAULT_PRESET = "drone"
+
+
+def preset_config(name: str = DEFAULT_PRESET, dictionary: Union[str, int] = "DICT_4X4_100") -> DetectorConfig:
+    key = name.strip().lower()
+    if key not in PRESETS:
+        hint = difflib.get_close_matches(key, list(PRESETS), n=1)
+        raise ConfigError(
+            f"unknown detector preset {name!r}; choose one of {', '.join(PRESETS)}"
+            + (f" (did you mean {hint[0]!r}?)" if hint else "")
+        )
+    return DetectorConfig(dictionary=dictionaries.resolve_name(dictionary), preset=key, **PRESETS[key])
+
+
+def read_aruco_params(path: Union[str, os.PathLike]) -> Dict[str, Any]:
+    """Read a Find-GCP style ``--aruco_params`` JSON file: ``{"minMarkerPerimeterRate": 0.01, ...}``.
+
+    Returns validated ``DetectorConfig`` keyword arguments; unknown keys and wrong types are
+    ``ConfigError``s naming the file and the key.
+    """
+    path = os.fspath(path)
+    try:
+        with open(path, encoding="utf-8-sig") as f:
+            text = f.read()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ArUco parameter file: {exc.strerror or exc}") from exc
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"{path}:{exc.lineno}: not valid JSON: {exc.msg}") from exc
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a JSON object of OpenCV parameter names and values")
+    return normalise_settings(data, path)
+
+
+def build_config(
+    *,
+    preset: str = DEFAULT_PRESET,
+    dictionary: Union[str, int, None] = None,
+    params_file: Union[str, os.PathLike, None] = None,
+    overrides: Optional[Mapping[str, Any]] = None,
+) -> DetectorConfig:
+    """Layer the settings: preset < JSON parameter file < overrides (command-line flags)."""
+    config = preset_config(preset, dictionary if dictionary is not None else "DICT_4X4_100")
+    if params_file is not None:
+        from_file = read_aruco_params(params_file)
+        if dictionary is not None:
+            from_file.pop("dictionary", None)
+        config = dataclasses.replace(config, **from_file)
+    if overrides:
+        config = dataclasses.replace(config, **normalise_settings(overrides, "command line"))
+    return config
+
+
+def supported_parameters() -> Tuple[str, ...]:
+    """OpenCV names of the DetectorParameters fields the installed OpenCV has."""
+    p = cv2.aruco.DetectorParameters()
+    return tuple(opencv_name(f.name) for f in aruco_fields() if hasattr(p, opencv_name(f.name)))
+
+
+def to_opencv_parameters(config: DetectorConfig) -> "cv2.aruco.DetectorParameters":
+    """The one place where a ``DetectorConfig`` becomes OpenCV parameters."""
+    params = cv2.aruco.DetectorParameters()
+    for name, value in config.aruco_values().items():
+        if not hasattr(params, name):
+            # a job file written for a newer OpenCV still runs on an older one
+            logger.warning("OpenCV %s has no detector parameter %s; ignoring it", cv2.__version__, name)
+            continue
+        setattr(params, name, value)
+    return params
+
+
+def effective_parameters(config: DetectorConfig) -> Dict[str, Any]:
+    """Every parameter OpenCV will use (its defaults filled in), by OpenCV name."""
+    params = to_opencv_parameters(config)
+    return {name: getattr(params, name) for name in supported_parameters()}
+
+
+# --------------------------------------------------------------------------------------------
+# geometry and scoring
+
+
+def quad_centre(corners: np.ndarray) -> Tuple[float, float]:
+    """Projective centre of a quadrilateral: the intersection of its diagonals.
+
+    Under perspective the image of a square's middle is where the diagonals cross, not the mean
+    of the corners (they differ by up to a pixel on a tilted 40 px marker).
+    """
+    p0, p1, p2, p3 = (np.asarray(c, dtype=np.float64) for c in corners)
+    d1 = p2 - p0
+    d2 = p3 - p1
+    denom = d1[0] * d2[1] - d1[1] * d2[0]
+    if abs(denom) < 1e-12:
+        m = np.mean(np.asarray(corners, dtype=np.float64), axis=0)
+        return float(m[0]), float(m[1])
+    r = p1 - p0
+    t = (r[0] * d2[1] - r[1] * d2[0]) / denom
+    c = p0 + t * d1
+    return float(c[0]), float(c[1])
+
+
+def mean_side(corners: np.ndarray) -> float:
+    c = np.asarray(corners, dtype=np.float64)
+    return float(np.mean(np.linalg.norm(c - np.roll(c, -1, axis=0), axis=1)))
+
+
+def marker_cells(dictionary: str, marker_id: int, border_bits: int = 1) -> np.ndarray:
+    """Expected cell colours of a marker with its black border, (n+2b, n+2b), 1 = white."""
+    inner = dictionaries.marker_bits(dictionary, marker_id)
+    return np.pad(inner, border_bits, constant_values=0)
+
+
+def sample_cells(gray: np.ndarray, corners: np.ndarray, cells: int, margin: float = 0.25) -> np.ndarray:
+    """Mean intensity of the middle of each cell of the marker whose outer corners are given.
+
+    Each cell is sampled on a 3x3 grid inside its central part (``margin`` of the cell ignored on
+    every side, so blur across cell edges matters little), bilinearly interpolated.
+    """
+    src = np.array([[0, 0], [cells, 0], [cells, cells], [0, cells]], dtype=np.float64)
+    H = cv2.getPerspectiveTransform(src.astype(np.float32), np.asarray(corners, dtype=np.float32))
+    offs = margin + (1 - 2 * margin) * (np.arange(3) + 0.5) / 3
+    u = (np.arange(cells)[:, None] + offs[None, :]).reshape(-1)  # per cell, 3 sub-positions
+    uu, vv = np.meshgrid(u, u)  # x = column index, y = row index in marker cells
+    pts = np.stack([uu.ravel(), vv.ravel(), np.ones(uu.size)], axis=0)
+    q = H @ pts
+    mx = (q[0] / q[2]).reshape(uu.shape).astype(np.float32)
+    my = (q[1] / q[2]).reshape(uu.shape).astype(np.float32)
+    vals = cv2.remap(gray, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
+    return vals.reshape(cells, 3, cells, 3).mean(axis=(1, 3))
+
+
+def decode_margin(gray: np.ndarray, corners: np.ndarray, expected: np.ndarray) -> float:
+    """The detection score: how clearly every cell sits on its side of the black/white threshold.
+
+    With ``b`` and ``w`` the median intensities of the cells that should be black and white, and
+    the threshold halfway between, each cell's margin is its distance from the threshold on the
+    correct side, in units of half the contrast. The score is the smallest margin over all
+    cells, clipped to [0, 1]: 1 means every cell is at its level, 0 that at least one cell is on
+    (or past) the threshold — a read that one more misread cell could turn into another id.
+    A marker with no white cell (possible in small dictionaries) is scored against its quiet
+    zone's contrast being unknown: 0.
+    """
+    cells = expected.shape[0]
+    values = sample_cells(gray, corners, cells)
+    white = expected.astype(bool)
+    if not white.any() or white.all():
+        return 0.0
+    b = float(np.median(values[~white]))
+    w = float(np.median(values[white]))
+    half = (w - b) / 2
+    if half <= 1.0:
+        return 0.0
+    thr = (w + b) / 2
+    margins = np.where(white, values - thr, thr - values) / half
+    return float(np.clip(margins.min(), 0.0, 1.0))
+
+
+# --------------------------------------------------------------------------------------------
+# detection
+
+
+def _normalise_output(corners: Any, ids: Any) -> Tuple[List[np.ndarray], List[int]]:
+    """OpenCV 4.x gives ids (N, 1) and corners as (1, 4, 2) arrays; 5.x may give ids (N,)."""
+    if ids is None:
+        return [], []
+    id_list = [int(i) for i in np.asarray(ids).reshape(-1)]
+    corner_list = [np.asarray(c, dtype=np.float64).reshape(4, 2) for c in corners]
+    if len(corner_list) != len(id_list):
+        raise RuntimeError(f"OpenCV returned {len(corner_list)} corner sets for {len(id_list)} ids")
+    return corner_list, id_list
+
+
+class Detector:
+    """Finds markers in grayscale images with one fixed configuration.
+
+    Build it once and reuse it: the OpenCV objects are made in the constructor. Not shared
+    between threads (OpenCV's detector is not documented as thread-safe); each worker process
+    builds its own.
+    """
+
+    def __init__(self, config: Optional[DetectorConfig] = None) -> None:
+        self.config = config if config is not None else preset_config()
+        self._dictionary = dictionaries.get_dictionary(self.config.dictionary)
+        self._params = to_opencv_parameters(self.config)
+        self._detector = cv2.aruco.ArucoDetector(self._dictionary, self._params)
+        self._border_bits = int(self._params.markerBorderBits)
+
+    def detect(self, gray: np.ndarray, image: str = "") -> ImageResult:
+        """Detect markers in an 8-bit grayscale array; ``image`` names it in results."""
+        gray = np.ascontiguousarray(gray)
+        if gray.ndim != 2 or gray.dtype != np.uint8:
+            raise ValueError(f"expected an 8-bit grayscale image, got shape {gray.shape} dtype {gray.dtype}")
+        raw_corners, raw_ids, _rejected = self._detector.detectMarkers(gray)
+        corner_list, id_list = _normalise_output(raw_corners, raw_ids)
+        found: List[MarkerDetection] = []
+        for quad, marker_id in zip(corner_list, id_list):
+            expected = marker_cells(self.config.dictionary, marker_id, self._border_bits)
+            found.append(
+                MarkerDetection(
+                    image=image,
+                    marker_id=marker_id,
+                    corners=tuple((float(c), float(r)) for c, r in quad),  # type: ignore[arg-type]
+                    centre=quad_centre(quad),
+                    side_px=mean_side(quad),
+                    score=decode_margin(gray, quad, expected),
+                )
+            )
+        detections, problems = resolve_duplicates(found, image)
+        height, width = gray.shape
+        return ImageResult(path=image, width=width, height=height, detections=detections, problems=problems)
+
+
+def _rank(d: MarkerDetection) -> Tuple[float, float]:
+    # better score first; among equals the larger marker (its centre is better determined)
+    return (d.score, d.side_px)
+
+
+def resolve_duplicates(
+    detections: Iterable[MarkerDetection], image: str = ""
+) -> Tuple[Tuple[MarkerDetection, ...], Tuple[Problem, ...]]:
+    """Keep one detection per id, the best by (score, side); report the others.
+
+    Two markers with one id in one photo are either a misread or a doubly printed marker;
+    either way only one can be the GCP, and the clearer read is the safer bet.
+    """
+    by_id: Dict[int, List[MarkerDetection]] = {}
+    for d in detections:
+        by_id.setdefault(d.marker_id, []).append(d)
+    kept: List[MarkerDetection] = []
+    problems: List[Problem] = []
+    for marker_id in sorted(by_id):
+        group = sorted(by_id[marker_id], key=_rank, reverse=True)
+        best = group[0]
+        kept.append(best)
+        for other in group[1:]:
+            problems.append(
+                Problem(
+                    source=image,
+                    message=(
+                        f"marker {marker_id} found twice; kept the one at ({best.col:.1f}, {best.row:.1f}) "
+                        f"score {best.score:.2f}, dropped the one at ({other.col:.1f}, {other.row:.1f}) "
+                        f"score {other.score:.2f}"
+                    ),
+                    kind="duplicate",
+                )
+            )
+    return tuple(kept), tuple(problems)

@@ -1,0 +1,176 @@
+"""Finding survey photos in folders and reading them as the photogrammetry programs do.
+
+Pixels are read from the *stored* array, EXIF orientation ignored (``cv2.IMREAD_IGNORE_ORIENTATION``):
+OpenDroneMap/OpenSfM measure GCP pixel coordinates in that frame, so a rotated phone photo gets
+coordinates in its stored frame, not in its displayed one.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import stat
+from dataclasses import dataclass
+from typing import Iterable, List, Sequence, Set, Tuple, Union
+
+import cv2
+import numpy as np
+
+from .errors import ImageReadError
+from .types import Problem
+
+logger = logging.getLogger(__name__)
+
+#: file name endings walked in folders (compared case-insensitively)
+IMAGE_EXTENSIONS = (".jpg", ".jpeg", ".png", ".tif", ".tiff")
+
+_READ_FLAGS = cv2.IMREAD_GRAYSCALE | cv2.IMREAD_IGNORE_ORIENTATION
+
+# Magic numbers of the formats we walk; a file whose bytes match none is "not an image" even
+# if its name says .jpg (a mislabelled or zero-filled file from a failing card).
+_SIGNATURES = (
+    (b"\xff\xd8\xff", "JPEG"),
+    (b"\x89PNG\r\n\x1a\n", "PNG"),
+    (b"II*\x00", "TIFF"),
+    (b"MM\x00*", "TIFF"),
+    (b"II+\x00", "TIFF"),
+    (b"MM\x00+", "TIFF"),
+)
+
+
+@dataclass(frozen=True)
+class Discovery:
+    """What a walk over the inputs found."""
+
+    #: image paths, sorted, each once
+    images: Tuple[str, ...]
+    #: inputs that do not exist, unreadable folders, symlink loops, undecodable names
+    problems: Tuple[Problem, ...]
+
+
+def is_image_name(name: str) -> bool:
+    return name.lower().endswith(IMAGE_EXTENSIONS)
+
+
+def _name_problem(path: str) -> Union[Problem, None]:
+    try:
+        path.encode("utf-8")
+    except UnicodeEncodeError:
+        shown = path.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
+        return Problem(shown, "file name is not valid UTF-8; rename it (GCP files are UTF-8 text)", "bad-name")
+    return None
+
+
+def discover_images(paths: Iterable[Union[str, os.PathLike]], *, recursive: bool = True) -> Discovery:
+    """Image files named by ``paths``: files as given, folders walked.
+
+    Folders are walked recursively (unless ``recursive=False``); file names are matched by
+    ending, case-insensitively (``IMAGE_EXTENSIONS``); hidden files and folders (starting with
+    ``.``) are skipped; symlinked folders are followed once (loops are reported, not followed).
+    A file named explicitly is taken whatever its ending. The result is sorted by path.
+    """
+    found: List[str] = []
+    seen: Set[str] = set()
+    problems: List[Problem] = []
+
+    def add(path: str) -> None:
+        real = os.path.realpath(path)
+        if real in seen:
+            return
+        seen.add(real)
+        bad = _name_problem(path)
+        if bad is not None:
+            problems.append(bad)
+            return
+        found.append(path)
+
+    for raw in paths:
+        path = os.fspath(raw)
+        if not os.path.lexists(path):
+            problems.append(Problem(path, "no such file or folder", "missing"))
+            continue
+        if os.path.isdir(path):
+            _walk(path, recursive, add, problems)
+        elif os.path.isfile(path):
+            add(path)
+        else:
+            problems.append(Problem(path, "not a regular file or folder (broken link?)", "missing"))
+    return Discovery(tuple(sorted(found)), tuple(problems))
+
+
+def _walk(top: str, recursive: bool, add, problems: List[Problem]) -> None:
+    visited: Set[Tuple[int, int]] = set()
+
+    def onerror(exc: OSError) -> None:
+        problems.append(Problem(exc.filename or top, f"cannot read folder: {exc.strerror or exc}", "unreadable"))
+
+    for folder, dirs, files in os.walk(top, onerror=onerror, followlinks=True):
+        try:
+            st = os.stat(folder)
+            key = (st.st_dev, st.st_ino)
+        except OSError as exc:
+            onerror(exc)
+            dirs[:] = []
+            continue
+        if key in visited:
+            problems.append(Problem(folder, "symlink loop: folder already walked, not followed again", "symlink-loop"))
+            dirs[:] = []
+            continue
+        visited.add(key)
+        dirs[:] = sorted(d for d in dirs if not d.startswith(".")) if recursive else []
+        for name in sorted(files):
+            if name.startswith(".") or not is_image_name(name):
+                continue
+            add(os.path.join(folder, name))
+
+
+def read_gray(path: Union[str, os.PathLike]) -> np.ndarray:
+    """Read an image file as 8-bit grayscale in its stored pixel frame.
+
+    Raises ``ImageReadError`` with a reason a user can act on: missing, permission denied,
+    empty, not an image, truncated, undecodable.
+    """
+    path = os.fspath(path)
+    try:
+        with open(path, "rb") as f:
+            data = f.read()
+    except FileNotFoundError as exc:
+        raise ImageReadError(f"{path}: file vanished before it could be read") from exc
+    except PermissionError as exc:
+        raise ImageReadError(f"{path}: permission denied") from exc
+    except IsADirectoryError as exc:
+        raise ImageReadError(f"{path}: is a folder, not an image") from exc
+    except OSError as exc:
+        raise ImageReadError(f"{path}: cannot read: {exc.strerror or exc}") from exc
+    return decode_gray(data, path)
+
+
+def decode_gray(data: bytes, path: str = "<bytes>") -> np.ndarray:
+    """Decode encoded image bytes as :func:`read_gray` does."""
+    if not data:
+        raise ImageReadError(f"{path}: empty file (0 bytes)")
+    kind = next((k for magic, k in _SIGNATURES if data.startswith(magic)), None)
+    if kind is None:
+        raise ImageReadError(f"{path}: not a JPEG, PNG or TIFF image (unrecognised content)")
+    if kind == "JPEG" and not data.rstrip(b"\x00").endswith(b"\xff\xd9"):
+        # OpenCV decodes a cut-off JPEG with a grey lower part and only a warning; a photo with
+        # a grey band is worse than a reported one.
+        raise ImageReadError(f"{path}: truncated JPEG (no end-of-image marker); copy it again from the card")
+    buf = np.frombuffer(data, dtype=np.uint8)
+    image = cv2.imdecode(buf, _READ_FLAGS)
+    if image is None or image.size == 0:
+        raise ImageReadError(f"{path}: corrupt {kind} image (OpenCV could not decode it)")
+    if image.dtype != np.uint8:
+        # 16-bit TIFFs: scale to 8 bits, the detector's thresholds work on 0-255
+        image = cv2.convertScaleAbs(image, alpha=255.0 / max(1.0, float(image.max())))
+    if image.ndim == 3:
+        image = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    return image
+
+
+def file_identity(path: str) -> Tuple[int, int]:
+    """(size, mtime_ns) of a file, for caches."""
+    st = os.stat(path)
+    if not stat.S_ISREG(st.st_mode):
+        raise ImageReadError(f"{path}: not a regular file")
+    return st.st_size, st.st_mtime_ns
