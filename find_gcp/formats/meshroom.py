@@ -1,0 +1,103 @@
+"""Meshroom, through MrClock8163's MeshroomGCPMarkerAdditions nodes.
+
+``Meshroom``: marker features for the ``ImportMarkerFeatures`` node, one line per measurement:
+``col row image_name marker_id size_px``. The node reads it with ``csv.reader`` and a one-
+character delimiter (space by default), so fields are separated by exactly one space, there is
+no header, and an image name containing whitespace cannot be read: such lines are left out
+with a warning. The node stores a marker as a 128-byte descriptor with byte ``marker_id`` set,
+so only ids 0-127 can be imported; others are left out with a warning. ``size_px`` is
+Find-GCP's estimate of the marker's radius: 0.5 * max(longest side, 0.707 * longest diagonal)
+of the corner quadrilateral.
+
+``Meshroom-coords``: coordinates for the ``SfMTransformFromMarkers`` node:
+``marker_id;easting;northing;elevation`` per measured control point, no header. The node reads
+it with ``csv.QUOTE_NONNUMERIC``, so every field must be a bare number: the marker id (not the
+label) is the first field, and the coordinates are the surveyor's text.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from typing import Dict, TextIO
+
+from ..types import ControlPoint, MarkerDetection, RunResult, image_name
+from ._text import has_whitespace, px
+from .output import require
+from .registry import register
+
+logger = logging.getLogger(__name__)
+
+#: ImportMarkerFeatures writes ``bytearray(128)`` descriptors indexed by marker id
+MAX_MESHROOM_ID = 127
+
+
+def marker_size(detection: MarkerDetection) -> float:
+    """Find-GCP's marker size: 0.5 * max(longest side, 0.707 * longest diagonal) in pixels."""
+    c = detection.corners
+    sides = max(math.dist(c[i], c[(i + 1) % 4]) for i in range(4))
+    diagonals = max(math.dist(c[0], c[2]), math.dist(c[1], c[3]))
+    return 0.5 * max(sides, 0.707 * diagonals)
+
+
+def _importable_id(marker_id: int) -> bool:
+    return 0 <= marker_id <= MAX_MESHROOM_ID
+
+
+@register(
+    "Meshroom",
+    needs_coordinates=True,
+    description="Meshroom marker features for ImportMarkerFeatures (col row image id size)",
+    default_filename="meshroom_markers.txt",
+)
+def write_meshroom(result: RunResult, out: TextIO) -> None:
+    require(result, "Meshroom")
+    skipped_images: set = set()
+    skipped_ids: set = set()
+    for m in result.measurements:
+        name = image_name(m.image)
+        marker_id = m.detection.marker_id
+        if not _importable_id(marker_id):
+            if marker_id not in skipped_ids:
+                skipped_ids.add(marker_id)
+                logger.warning(
+                    "marker id %d (GCP %s) is outside 0-%d, which Meshroom's ImportMarkerFeatures"
+                    " cannot store; left out of the Meshroom file",
+                    marker_id, m.point.label, MAX_MESHROOM_ID,
+                )
+            continue
+        if has_whitespace(name):
+            if name not in skipped_images:
+                skipped_images.add(name)
+                logger.warning(
+                    "%s: image name contains whitespace, which Meshroom's space-delimited reader"
+                    " cannot read; left out of the Meshroom file", m.image,
+                )
+            continue
+        out.write(f"{px(m.col)} {px(m.row)} {name} {marker_id} {marker_size(m.detection):.4f}\n")
+
+
+@register(
+    "Meshroom-coords",
+    needs_coordinates=True,
+    description="Meshroom marker coordinates for SfMTransformFromMarkers (id;easting;northing;elevation)",
+    default_filename="meshroom_coordinates.txt",
+)
+def write_meshroom_coords(result: RunResult, out: TextIO) -> None:
+    require(result, "Meshroom-coords")
+    points: Dict[int, ControlPoint] = {}
+    skipped_ids: set = set()
+    for m in result.measurements:
+        marker_id = m.detection.marker_id
+        if _importable_id(marker_id):
+            points.setdefault(marker_id, m.point)
+        elif marker_id not in skipped_ids:
+            # a coordinate line for a marker Meshroom can never have imported is only noise
+            skipped_ids.add(marker_id)
+            logger.warning(
+                "marker id %d (GCP %s) is outside 0-%d, which Meshroom cannot import; left out of"
+                " the Meshroom coordinates", marker_id, m.point.label, MAX_MESHROOM_ID,
+            )
+    for marker_id in sorted(points):
+        text = points[marker_id].text
+        out.write(f"{marker_id};{text.x};{text.y};{text.z}\n")

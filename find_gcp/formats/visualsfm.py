@@ -1,0 +1,42 @@
+"""VisualSfM GCP list, in Find-GCP's layout: ``image col row X Y Z label``, no header.
+
+What VisualSfM itself parses was **not verified**; this keeps exactly the column order Find-GCP
+writes for ``-t VisualSfM``, because its users' scripts read that. Coordinates are the
+surveyor's text; pixels use the (0, 0)-centred top-left convention like every find-gcp output.
+Images whose names contain whitespace are left out with a warning (the name is column 1 of a
+whitespace-separated line); labels with whitespace get ``_`` instead.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import TextIO
+
+from ..types import RunResult, image_name
+from ._text import has_whitespace, one_token, px
+from .output import require
+from .registry import register
+
+logger = logging.getLogger(__name__)
+
+
+@register(
+    "VisualSfM",
+    needs_coordinates=True,
+    description="VisualSfM GCP list in Find-GCP's layout (image col row X Y Z label)",
+    default_filename="gcp_visualsfm.txt",
+)
+def write_visualsfm(result: RunResult, out: TextIO) -> None:
+    require(result, "VisualSfM")
+    warned_labels: set = set()
+    skipped_images: set = set()
+    for m in result.measurements:
+        name = image_name(m.image)
+        if has_whitespace(name):
+            if name not in skipped_images:
+                skipped_images.add(name)
+                logger.warning("%s: image name contains whitespace; left out of the VisualSfM file", m.image)
+            continue
+        text = m.point.text
+        label = one_token(m.point.label, logger, warned_labels)
+        out.write(f"{name} {px(m.col)} {px(m.row)} {text.x} {text.y} {text.z} {label}\n")
