@@ -1,0 +1,35 @@
+"""Single-image convenience entry point for survey scripts."""
+
+from __future__ import annotations
+
+import os
+from typing import Optional, Union
+
+import numpy as np
+
+from .detect import Detector, DetectorConfig, preset_config
+from .images import read_gray
+from .types import ImageResult
+
+
+def detect_markers(
+    image_or_path: Union[str, "os.PathLike[str]", np.ndarray], config: Optional[DetectorConfig] = None
+) -> ImageResult:
+    """Detect markers in one photo (a path) or array (grayscale, or BGR as OpenCV loads it).
+
+    Paths are read in the stored pixel frame (EXIF orientation ignored); a file that cannot be
+    read raises ``ImageReadError``. Returns the image's result: ``.detections`` (one per id,
+    sorted by id) and ``.problems`` (duplicates dropped).
+    """
+    detector = Detector(config if config is not None else preset_config())
+    if isinstance(image_or_path, np.ndarray):
+        array = image_or_path
+        if array.ndim == 3:
+            import cv2
+
+            array = cv2.cvtColor(array, cv2.COLOR_BGRA2GRAY if array.shape[2] == 4 else cv2.COLOR_BGR2GRAY)
+        if array.dtype != np.uint8:
+            raise ValueError(f"expected an 8-bit image, got dtype {array.dtype}")
+        return detector.detect(array, image="")
+    path = os.fspath(image_or_path)
+    return detector.detect(read_gray(path), image=path)

@@ -1,0 +1,105 @@
+"""From detections to GCP measurements: match ids to control points, report the rest, keep the best.
+
+A measurement is one (control point, image) pair: one line of a gcp_list.txt. Only markers whose
+id has a control point become measurements; the others are reported (a marker from another
+survey, a misread id) and never written to GCP files.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+from collections import defaultdict
+from dataclasses import dataclass
+from typing import Dict, List, Mapping, Optional, Sequence, Tuple
+
+from .types import ControlPointSet, GcpMeasurement, ImageResult, MarkerDetection, Problem, image_name
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Assembly:
+    """Measurements and what was left out of them."""
+
+    #: sorted by GCP label (natural order: GCP2 before GCP10), then image path
+    measurements: Tuple[GcpMeasurement, ...]
+    #: marker id -> image paths, for ids with no control point
+    unknown_ids: Mapping[int, Tuple[str, ...]]
+    #: GCP label -> image names it is measured in (after the limit)
+    gcp_images: Mapping[str, Tuple[str, ...]]
+    problems: Tuple[Problem, ...]
+
+
+def natural_key(label: str) -> Tuple:
+    """Sort key that orders embedded numbers by value: GCP2 < GCP10 < GCP10a."""
+    return tuple(int(part) if part.isdigit() else part.lower() for part in re.split(r"(\d+)", label))
+
+
+def observation_rank(d: MarkerDetection) -> Tuple[float, float, str]:
+    """Best first when sorted descending: clearer read, then larger marker, then path (stable)."""
+    return (d.score, d.side_px, _reverse_str(d.image))
+
+
+def _reverse_str(s: str) -> str:
+    # so that, under a descending sort, paths still come out in ascending order on ties
+    return "".join(chr(0x10FFFF - ord(c)) for c in s)
+
+
+def assemble(
+    images: Sequence[ImageResult], control_points: Optional[ControlPointSet], *, limit: Optional[int] = None
+) -> Assembly:
+    """Match every detection to its control point; keep at most ``limit`` best images per GCP.
+
+    ``limit`` keeps the N best observations of each GCP by (score, marker size) — unlike
+    Find-GCP's ``--limit``, which drops every observation of a GCP seen more than N times.
+    """
+    if limit is not None and limit < 1:
+        raise ValueError(f"limit must be at least 1, got {limit}")
+    by_id = control_points.by_marker_id() if control_points is not None else {}
+    per_point: Dict[str, List[MarkerDetection]] = defaultdict(list)
+    points = {}
+    unknown: Dict[int, List[str]] = defaultdict(list)
+    for result in images:
+        for d in result.detections:
+            point = by_id.get(d.marker_id)
+            if point is None:
+                unknown[d.marker_id].append(result.path)
+                continue
+            per_point[point.label].append(d)
+            points[point.label] = point
+
+    measurements: List[GcpMeasurement] = []
+    gcp_images: Dict[str, Tuple[str, ...]] = {}
+    problems: List[Problem] = []
+    for label in sorted(per_point, key=natural_key):
+        observations = sorted(per_point[label], key=observation_rank, reverse=True)
+        if limit is not None and len(observations) > limit:
+            logger.info("GCP %s: keeping the %d best of %d observations", label, limit, len(observations))
+            observations = observations[:limit]
+        observations.sort(key=lambda d: d.image)
+        point = points[label]
+        for d in observations:
+            measurements.append(GcpMeasurement(point=point, image=d.image, col=d.col, row=d.row, detection=d))
+        gcp_images[label] = tuple(image_name(d.image) for d in observations)
+
+    if control_points is not None:
+        for marker_id in sorted(unknown):
+            paths = unknown[marker_id]
+            names = ", ".join(image_name(p) for p in paths[:5]) + (" ..." if len(paths) > 5 else "")
+            problems.append(
+                Problem(
+                    source=control_points.source or "coordinates",
+                    message=(
+                        f"marker {marker_id} found in {len(paths)} image(s) ({names}) but no control point "
+                        "has that id; not written to GCP files"
+                    ),
+                    kind="unknown-id",
+                )
+            )
+    return Assembly(
+        measurements=tuple(measurements),
+        unknown_ids={k: tuple(v) for k, v in sorted(unknown.items())},
+        gcp_images=gcp_images,
+        problems=tuple(problems),
+    )
