@@ -10,14 +10,13 @@ from __future__ import annotations
 import logging
 import os
 import time
-from collections import defaultdict
 from typing import Callable, Iterable, List, Optional, Sequence, Union
 
 from .detect import Detector, DetectorConfig, preset_config
 from .errors import ImageReadError
 from .images import discover_images, read_gray
 from .measurements import assemble
-from .types import ControlPointSet, ImageResult, Problem, RunResult, RunSummary, image_name
+from .types import ControlPointSet, ImageResult, Problem, RunResult, RunSummary
 
 logger = logging.getLogger(__name__)
 
@@ -92,7 +91,6 @@ def assemble_result(
     problems: List[Problem] = list(input_problems)
     for r in results:
         problems.extend(r.problems)
-    problems.extend(_name_clashes(results))
     problems.extend(assembly.problems)
     read = [r for r in results if r.ok]
     summary = RunSummary(
@@ -114,20 +112,3 @@ def assemble_result(
         dictionary=config.dictionary,
     )
 
-
-def _name_clashes(results: Sequence[ImageResult]) -> List[Problem]:
-    # ODM matches GCP lines to photos by basename: two DJI_0001.JPG from two flights are one
-    # name to it. Report it; the user has to rename or process the flights separately.
-    by_name = defaultdict(list)
-    for r in results:
-        if r.detections:
-            by_name[image_name(r.path)].append(r.path)
-    return [
-        Problem(
-            name,
-            f"{len(paths)} photos share this name ({', '.join(paths)}); GCP files identify photos by name only",
-            "name-clash",
-        )
-        for name, paths in sorted(by_name.items())
-        if len(paths) > 1
-    ]

@@ -1,0 +1,211 @@
+"""``find-gcp detect``: find markers in photos and write a GCP file.
+
+Every flag of Find-GCP's ``gcp_find.py`` keeps its name and meaning, so an existing command line
+works after renaming the program. Two deliberate differences, both documented in the README:
+``--limit N`` keeps the N best observations of each GCP (Find-GCP drops them all), and
+detector flags given with ``--aruco_params`` override the file instead of being ignored.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from typing import Any, Dict, List, Optional
+
+from .. import dictionaries
+from ..detect import CORNER_REFINEMENT, DEFAULT_PRESET, PRESETS, build_config, effective_parameters
+from ..errors import ConfigError
+from ..formats import format_names, gcp_warnings, get_format, write_gcp_file
+from ..pipeline import find_gcps
+from ..types import RunResult
+from .progress import progress_bar, wanted
+
+logger = logging.getLogger("find_gcp.cli")
+
+# gcp_find.py's detector flags: (flag, OpenCV DetectorParameters field, type, help).
+FIND_GCP_FLAGS = (
+    ("--thres", "adaptiveThreshConstant", float, "adaptive threshold constant"),
+    ("--winmax", "adaptiveThreshWinSizeMax", int, "adaptive thresholding window max size"),
+    ("--winmin", "adaptiveThreshWinSizeMin", int, "adaptive thresholding window min size"),
+    ("--winstep", "adaptiveThreshWinSizeStep", int, "adaptive thresholding window size step"),
+    ("--maxiter", "cornerRefinementMaxIterations", int, "corner refinement: max iterations"),
+    ("--refinement", "cornerRefinementMethod", str, "corner refinement: 0 none, 1 subpix, 2 contour, 3 apriltag"),
+    ("--minacc", "cornerRefinementMinAccuracy", float, "corner refinement: min accuracy"),
+    ("--refwin", "cornerRefinementWinSize", int, "corner refinement: window size"),
+    ("--correctionrate", "errorCorrectionRate", float, "max error correction rate"),
+    ("--borderbits", "markerBorderBits", int, "width of the marker border in cells"),
+    ("--error", "maxErroneousBitsInBorderRate", float, "border bits error rate"),
+    ("--maxrate", "maxMarkerPerimeterRate", float, "max marker perimeter rate"),
+    ("--corner", "minCornerDistanceRate", float, "min distance between corners of one marker"),
+    ("--borderdist", "minDistanceToBorder", int, "min distance of a corner to the image border"),
+    ("--markerdist", "minMarkerDistanceRate", float, "min distance between corners of different markers"),
+    ("--lengthratio", "minMarkerLengthRatioOriginalImg", float, "ArUco3: min marker length ratio, 0-1"),
+    ("--minrate", "minMarkerPerimeterRate", float, "min marker perimeter rate (drone preset: 0.01)"),
+    ("--otsu", "minOtsuStdDev", float, "min standard deviation of pixel values"),
+    ("--ignore", "perspectiveRemoveIgnoredMarginPerCell", float, "ignored margin of each cell (drone preset: 0.33)"),
+    ("--persp", "perspectiveRemovePixelPerCell", int, "pixels per cell when reading bits"),
+    ("--poly", "polygonalApproxAccuracyRate", float, "polygonal approximation accuracy rate"),
+)
+# gcp_find.py's switches that set a detector parameter to true
+FIND_GCP_SWITCHES = (
+    (("-r", "--inverted"), "detectInvertedMarker", "detect inverted (white on black) markers"),
+    (("--aruco3",), "useAruco3Detection", "use ArUco3 detection"),
+)
+# gcp_find.py's display options (matplotlib debug window): accepted so old command lines run,
+# but this tool draws no window.
+FIND_GCP_DISPLAY = ("--markersize", "--markerstyle", "--markerstyle1", "--edgecolor", "--edgewidth",
+                    "--fontsize", "--fontcolor", "--fontcolor1", "--fontweight", "--fontweight1")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "detect",
+        help="find markers in photos and write a GCP file",
+        description="Find ArUco GCP markers in photos (files or folders, walked recursively) and write a GCP file.",
+    )
+    p.add_argument("names", metavar="PATH", nargs="*", help="image files and/or folders")
+    g = p.add_argument_group("general (as in Find-GCP's gcp_find.py)")
+    g.add_argument("-d", "--dict", default="DICT_4X4_100",
+                   help="marker dictionary: Find-GCP number (1 = DICT_4X4_100, 99 = the 3x3 set), "
+                        "or a name (DICT_4X4_100, 3x3); default DICT_4X4_100; --list shows them")
+    g.add_argument("-o", "--output", help="output file (default: stdout); written atomically")
+    g.add_argument("-t", "--type", default="plain", type=_format_name, metavar="TYPE",
+                   help=f"output format, case-insensitive: {', '.join(format_names())} (default: plain, "
+                        "Find-GCP's layout without -t)")
+    g.add_argument("-i", "--input", help="GCP coordinate file: label x y z (space, tab, comma or semicolon separated)")
+    g.add_argument("-s", "--separator", default=None,
+                   help="coordinate file separator (default: detected); ';', ',', tab, space")
+    g.add_argument("--epsg", type=int, help="EPSG code of the coordinates, e.g. 32633")
+    g.add_argument("--crs", help="CRS of the coordinates: anything pyproj accepts (EPSG:32633, a PROJ string, WKT)")
+    g.add_argument("--lonlat", action="store_true",
+                   help="geographic coordinates are in the file as lon lat (default: the CRS's order, lat lon for EPSG:4326)")
+    g.add_argument("--columns", help="coordinate file column order, e.g. 'label,y,x,z' or 'label,x,y,z,marker'")
+    g.add_argument("--limit", type=int, help="keep the N best observations of each GCP (default: all)")
+    g.add_argument("-l", "--list", action="store_true", help="list marker dictionaries and detector settings, and exit")
+    g.add_argument("-v", "--verbose", action="count", default=0, help="more messages on stderr (-vv: debug)")
+    g.add_argument("-q", "--quiet", action="store_true", help="only errors on stderr, no progress bar or summary")
+    g.add_argument("--strict", action="store_true", help="exit 1 if any photo or marker had a problem (outputs are still written)")
+    g.add_argument("--no-recursive", dest="recursive", action="store_false", help="do not walk sub-folders")
+
+    d = p.add_argument_group("detector settings (override the preset and --aruco_params)")
+    d.add_argument("--preset", default=DEFAULT_PRESET, choices=sorted(PRESETS),
+                   help=f"starting values of the detector settings (default: {DEFAULT_PRESET})")
+    d.add_argument("--aruco_params", "--aruco-params", dest="aruco_params", metavar="JSON",
+                   help="detector settings from a JSON file of OpenCV parameter names (Find-GCP's format)")
+    for flag, name, kind, text in FIND_GCP_FLAGS:
+        d.add_argument(flag, dest=f"aruco_{name}", type=kind, default=None, metavar="N", help=f"{text} ({name})")
+    for flags, name, text in FIND_GCP_SWITCHES:
+        d.add_argument(*flags, dest=f"aruco_{name}", action="store_const", const=True, default=None,
+                       help=f"{text} ({name})")
+
+    old = p.add_argument_group("accepted for Find-GCP compatibility, no effect")
+    old.add_argument("--debug", action="store_true", help="Find-GCP's matplotlib window: not drawn by find-gcp")
+    old.add_argument("-a", "--adjust", action="store_true", help="Find-GCP's colour lookup table: not applied")
+    for flag in FIND_GCP_DISPLAY:
+        old.add_argument(flag, dest=f"display_{flag[2:]}", default=None, help=argparse.SUPPRESS)
+    return p
+
+
+def _format_name(value: str) -> str:
+    try:
+        return get_format(value).name
+    except Exception as exc:  # argparse turns this into a usage error with the message
+        raise argparse.ArgumentTypeError(str(exc)) from exc
+
+
+def detector_overrides(args: argparse.Namespace) -> Dict[str, Any]:
+    """The detector flags the user gave, by OpenCV name."""
+    out: Dict[str, Any] = {}
+    for key, value in vars(args).items():
+        if key.startswith("aruco_") and key != "aruco_params" and value is not None:
+            out[key[len("aruco_"):]] = value
+    return out
+
+
+def _list(args: argparse.Namespace) -> int:
+    out = sys.stdout
+    out.write("Marker dictionaries (-d number or name):\n")
+    for info in dictionaries.list_dictionaries():
+        out.write(f"  {info.number:>3} : {info.name:<22} {info.n_markers:>5} markers of {info.marker_size}x{info.marker_size} cells\n")
+    config = build_config(preset=args.preset, dictionary=args.dict, params_file=args.aruco_params,
+                          overrides=detector_overrides(args))
+    out.write(f"\nDetector settings (preset {config.preset}; OpenCV defaults filled in):\n")
+    for name, value in effective_parameters(config).items():
+        out.write(f"  {name} : {value}\n")
+    return 0
+
+
+def _read_points(args: argparse.Namespace):
+    if not args.input:
+        if args.epsg is not None or args.crs is not None:
+            logger.warning("--epsg/--crs given without a coordinate file (-i); they have no effect")
+        return None
+    from ..coordinates import read_control_points
+
+    if args.epsg is not None and args.crs is not None:
+        raise ConfigError("give the CRS once: --epsg or --crs, not both")
+    crs = args.epsg if args.epsg is not None else args.crs
+    return read_control_points(args.input, separator=args.separator, crs=crs, columns=args.columns,
+                               axis_order="lonlat" if args.lonlat else "auto")
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.list:
+        return _list(args)
+    if not args.names:
+        raise ConfigError("no photos given: name image files or folders, e.g. find-gcp detect flight/ -o gcp_list.txt")
+    if args.debug or args.adjust or any(getattr(args, f"display_{f[2:]}") is not None for f in FIND_GCP_DISPLAY):
+        logger.warning("Find-GCP's --debug/--adjust/display options have no effect in find-gcp")
+    if args.limit is not None and args.limit < 1:
+        raise ConfigError(f"--limit must be at least 1, got {args.limit}")
+    config = build_config(preset=args.preset, dictionary=args.dict, params_file=args.aruco_params,
+                          overrides=detector_overrides(args))
+    points = _read_points(args)
+    fmt = get_format(args.type)
+    # Refuse before reading 2,000 photos, not after.
+    from ..formats import check_requirements
+
+    check_requirements(_empty_result(points), fmt)
+
+    with progress_bar(wanted(args.quiet)) as progress:
+        result = find_gcps(args.names, config, points, limit=args.limit, recursive=args.recursive, progress=progress)
+    if result.summary.images_total == 0:
+        raise ConfigError(f"no photos found in {', '.join(args.names)} (looked for .jpg .jpeg .png .tif .tiff)")
+
+    write_gcp_file(result, fmt, args.output if args.output else sys.stdout)
+    for warning in gcp_warnings(result) if fmt.needs_coordinates else []:
+        logger.warning("%s", warning)
+    if not args.quiet:
+        print_summary(result, sys.stderr)
+    if args.strict and result.problems:
+        print(f"find-gcp: {len(result.problems)} problem(s) and --strict: exit 1", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _empty_result(points) -> RunResult:
+    from ..types import RunSummary
+
+    return RunResult(images=(), measurements=(), problems=(), summary=RunSummary(), control_points=points)
+
+
+def print_summary(result: RunResult, out) -> None:
+    s = result.summary
+    out.write(
+        f"find-gcp: {s.images_read} of {s.images_total} photos read"
+        + (f", {s.images_skipped} skipped" if s.images_skipped else "")
+        + f"; {s.markers_found} markers found ({result.dictionary})"
+        + (f"; {s.duplicates} duplicate(s) resolved" if s.duplicates else "")
+        + f"; {s.elapsed_s:.1f} s\n"
+    )
+    if result.control_points is not None:
+        out.write(f"find-gcp: {len(s.gcp_images)} of {len(result.control_points)} GCPs measured, "
+                  f"{len(result.measurements)} observations\n")
+        for label, images in s.gcp_images.items():
+            out.write(f"  {label}: {len(images)} image(s)\n")
+        if s.unknown_ids:
+            out.write(f"find-gcp: ids without coordinates (not written): {', '.join(map(str, s.unknown_ids))}\n")
+    skipped = [p for p in result.problems if p.kind == "unreadable"]
+    for p in skipped:
+        out.write(f"  skipped {p}\n")
