@@ -23,14 +23,19 @@ def gcp_warnings(result: RunResult) -> List[str]:
     """Sentences describing what ODM will warn about or silently ignore, in a stable order."""
     warnings: List[str] = []
     if result.control_points is not None:
+        # counted as ODM will see them: by basename, and without the images whose names
+        # contain whitespace (the ODM writer leaves those lines out)
         images_of: Dict[str, Set[str]] = defaultdict(set)
         for m in result.measurements:
-            images_of[m.point.label].add(image_name(m.image))
+            # fetched first so a GCP seen only in such images still shows up, with 0 images
+            names = images_of[m.point.label]
+            if not has_whitespace(image_name(m.image)):
+                names.add(image_name(m.image))
         for label in sorted(images_of):
             n = len(images_of[label])
             if n < OPENSFM_MIN_IMAGES:
                 warnings.append(
-                    f"GCP {label} is seen in only {n} image; OpenSfM ignores GCPs seen in fewer"
+                    f"GCP {label} is seen in only {n} image{"" if n == 1 else "s"}; OpenSfM ignores GCPs seen in fewer"
                     f" than {OPENSFM_MIN_IMAGES} images, and ODM wants at least {ODM_MIN_IMAGES}"
                 )
             elif n < ODM_MIN_IMAGES:
