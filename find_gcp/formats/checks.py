@@ -35,7 +35,7 @@ def gcp_warnings(result: RunResult) -> List[str]:
             n = len(images_of[label])
             if n < OPENSFM_MIN_IMAGES:
                 warnings.append(
-                    f"GCP {label} is seen in only {n} image{"" if n == 1 else "s"}; OpenSfM ignores GCPs seen in fewer"
+                    f"GCP {label} is seen in only {n} {'image' if n == 1 else 'images'}; OpenSfM ignores GCPs seen in fewer"
                     f" than {OPENSFM_MIN_IMAGES} images, and ODM wants at least {ODM_MIN_IMAGES}"
                 )
             elif n < ODM_MIN_IMAGES:
