@@ -1,10 +1,7 @@
-"""Hand-built RunResults for the writer tests, and a stand-in for the ODM CRS header while
-``find_gcp.coordinates`` is being written."""
+"""Hand-built RunResults for the writer tests."""
 
 from __future__ import annotations
 
-import importlib
-import sys
 import types
 from typing import Dict, List, Optional, Sequence, Tuple
 
@@ -23,28 +20,12 @@ from find_gcp.types import (
 )
 
 
-def _real_odm_crs_header():
-    try:
-        module = importlib.import_module("find_gcp.coordinates")
-    except ImportError:
-        return None
-    return getattr(module, "odm_crs_header", None)
+@pytest.fixture
+def odm_crs_header():
+    """The function the ODM and JSON writers take their CRS line from."""
+    from find_gcp.coordinates import odm_crs_header
 
-
-@pytest.fixture(autouse=True)
-def odm_crs_header(monkeypatch):
-    """The real ``odm_crs_header`` when it exists, else a stand-in for EPSG-coded CRSs only."""
-    real = _real_odm_crs_header()
-    if real is not None:
-        return real
-
-    def stand_in(crs) -> str:
-        return f"EPSG:{crs.to_epsg()}"
-
-    module = types.ModuleType("find_gcp.coordinates")
-    module.odm_crs_header = stand_in
-    monkeypatch.setitem(sys.modules, "find_gcp.coordinates", module)
-    return stand_in
+    return odm_crs_header
 
 
 def detection(image: str, marker_id: int, centre=(100.0, 200.0), side: float = 40.0,

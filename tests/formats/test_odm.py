@@ -110,3 +110,16 @@ def test_needs_a_crs(make):
 
 def test_header_comes_from_coordinates_module(survey, odm_crs_header):
     assert render(survey).splitlines()[0] == odm_crs_header(survey.control_points.crs)
+
+
+def test_crs_without_epsg_code_gets_a_proj_header(make):
+    import pyproj
+
+    # Hungarian EOV-like transverse Mercator on GRS80, deliberately without an EPSG code
+    crs = pyproj.CRS.from_proj4("+proj=tmerc +lat_0=0 +lon_0=19 +k=0.9993 +x_0=500000"
+                                " +y_0=-5300000 +ellps=GRS80 +units=m")
+    run = make.result({make.A: [make.detection(make.A, 1, (1.0, 2.0))]},
+                      points=[make.point(*make.GCP1)], crs=crs)
+    header, entries = read_like_odm(render(run))
+    assert header.startswith("+proj=tmerc ") and "  " not in header
+    assert entries[0]["xyz_text"] == ("647394.012", "5219874.50", "102.3")
