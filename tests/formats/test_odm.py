@@ -115,7 +115,7 @@ def test_header_comes_from_coordinates_module(survey, odm_crs_header):
 def test_crs_without_epsg_code_gets_a_proj_header(make):
     import pyproj
 
-    # Hungarian EOV-like transverse Mercator on GRS80, deliberately without an EPSG code
+    # a made-up transverse Mercator on GRS80, so that no EPSG code matches it
     crs = pyproj.CRS.from_proj4("+proj=tmerc +lat_0=0 +lon_0=19 +k=0.9993 +x_0=500000"
                                 " +y_0=-5300000 +ellps=GRS80 +units=m")
     run = make.result({make.A: [make.detection(make.A, 1, (1.0, 2.0))]},
