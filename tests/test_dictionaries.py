@@ -1,0 +1,62 @@
+import cv2
+import numpy as np
+import pytest
+
+from find_gcp import dictionaries
+from find_gcp.errors import ConfigError
+
+
+def test_frozen_3x3_set_equals_opencv_generator():
+    # Markers of this set are printed and laid out on survey sites: if an OpenCV release ever
+    # generates other bits, this must fail rather than silently change every id.
+    generated = cv2.aruco.extendDictionary(32, 3)
+    frozen = dictionaries.get_dictionary(99)
+    assert np.array_equal(np.asarray(frozen.bytesList), np.asarray(generated.bytesList))
+    assert frozen.markerSize == 3
+    assert frozen.maxCorrectionBits == generated.maxCorrectionBits == 0
+    for marker_id in range(32):
+        expected = np.asarray(
+            cv2.aruco.Dictionary.getBitsFromByteList(generated.bytesList[marker_id : marker_id + 1], 3)
+        ).reshape(3, 3)
+        assert np.array_equal(dictionaries.marker_bits("3x3", marker_id), expected)
+
+
+@pytest.mark.parametrize("spelling", [99, "99", "3x3", "3X3", "DICT_3X3_32", "dict_3x3_32"])
+def test_3x3_spellings(spelling):
+    assert dictionaries.resolve_name(spelling) == "DICT_3X3_32"
+
+
+@pytest.mark.parametrize(
+    "spelling, name",
+    [(0, "DICT_4X4_50"), (1, "DICT_4X4_100"), ("1", "DICT_4X4_100"), ("dict_4x4_100", "DICT_4X4_100"),
+     ("4X4_100", "DICT_4X4_100"), (16, "DICT_ARUCO_ORIGINAL"), ("DICT_APRILTAG_36H11", "DICT_APRILTAG_36h11"),
+     (21, "DICT_ARUCO_MIP_36h12")],
+)
+def test_predefined_names_and_numbers(spelling, name):
+    assert dictionaries.resolve_name(spelling) == name
+
+
+def test_find_gcp_numbers_are_opencv_enum_values():
+    for info in dictionaries.list_dictionaries():
+        if info.name != "DICT_3X3_32":
+            assert getattr(cv2.aruco, info.name) == info.number
+            d = dictionaries.get_dictionary(info.number)
+            assert np.array_equal(np.asarray(d.bytesList),
+                                  np.asarray(cv2.aruco.getPredefinedDictionary(info.number).bytesList))
+    assert [i.number for i in dictionaries.list_dictionaries()] == list(range(22)) + [99]
+
+
+@pytest.mark.parametrize("bad", [22, -1, 100, "DICT_4X4_99", "apriltag"])
+def test_unknown_dictionary_is_a_config_error(bad):
+    with pytest.raises(ConfigError, match="dictionar"):
+        dictionaries.resolve_name(bad)
+
+
+def test_did_you_mean():
+    with pytest.raises(ConfigError, match="DICT_4X4_100"):
+        dictionaries.resolve_name("DICT_4X4_10O")
+
+
+def test_marker_id_out_of_range():
+    with pytest.raises(ConfigError, match="0-31"):
+        dictionaries.marker_bits(99, 32)
