@@ -110,6 +110,8 @@ _SEPARATORS = {
     " ": _WHITESPACE, "space": _WHITESPACE, "spaces": _WHITESPACE, "whitespace": _WHITESPACE,
 }
 
+_SEPARATOR_WORDS = {";": "';'", ",": "','", "\t": "tab", "|": "'|'"}
+
 # Synonyms per role, most specific first (the order decides when two columns claim one role).
 _SYNONYMS = {
     "label": ("label", "name", "point", "pt", "gcp", "point_name", "pointname", "point_id",
@@ -275,7 +277,7 @@ def read_control_points(source: Union[str, "os.PathLike[str]", TextIO], *,
     crs_obj = parse_crs(crs)
     geographic, lat_first = _geographic_axes(crs_obj)
     if explicit is not None:
-        _check_named_order(explicit, order, f"columns={columns!r}", ConfigError)
+        _check_named_order(explicit, order, f"columns={columns!r}", ConfigError, axis_order)
 
     text, name = _read_text(source)
     lines = _data_lines(text)
@@ -288,16 +290,18 @@ def read_control_points(source: Union[str, "os.PathLike[str]", TextIO], *,
         logger.debug("%s: separator %r detected", name, sep)
     rows = [(number, _split(line, sep)) for number, line in lines]
 
-    reader = _RowReader(name, sep, geographic, crs_obj)
+    reader = _RowReader(name, sep, geographic, crs_obj, detected=separator is None)
     layout, positional = explicit, False
     first_number, first_fields = rows[0]
     if _looks_like_header(first_fields, reader.comma_decimals):
         rows = rows[1:]
+        logger.info("%s:%d: read as a header line: %s", name, first_number,
+                    " | ".join(first_fields))
         if layout is None:
             layout = _header_layout(first_fields, f"{name}:{first_number}")
             if layout is not None:
-                _check_named_order(layout, order, f"the header on {name}:{first_number}",
-                                   CoordinateFileError)
+                _check_named_order(layout, order, f"{name}:{first_number}: the header",
+                                   CoordinateFileError, axis_order)
         if not rows:
             raise CoordinateFileError(f"{name}:{first_number}: only a header, no control points")
     if layout is None:
@@ -378,13 +382,14 @@ def _positional_layout(swap: bool) -> _Layout:
     return _Layout(label=0, x=2 if swap else 1, y=1 if swap else 2, z=3, marker=None)
 
 
-def _check_named_order(layout: _Layout, order: str, where: str, error: type) -> None:
+def _check_named_order(layout: _Layout, order: str, where: str, error: type,
+                       given: str) -> None:
     if order == "auto":
         return
     x_first = layout.x < layout.y
     if x_first != (order == "xy"):
         first = "x (easting/longitude)" if x_first else "y (northing/latitude)"
-        raise error(f"{where} puts {first} first, but axis_order={order!r} says the other order;"
+        raise error(f"{where} puts {first} first, but axis_order={given!r} says the other order;"
                     f" leave axis_order at 'auto' or fix the column names")
 
 
@@ -508,15 +513,21 @@ def _looks_like_header(fields: Sequence[str], comma_decimals: bool) -> bool:
         if comma_decimals and _DECIMAL_COMMA.fullmatch(field):
             return True
         return _NUMBER.fullmatch(field) is not None
-    return any(fields) and not any(numeric(f) for f in fields) \
+    # A name has a letter and no number in it ("Easting (m)" yes; "GCP1   650123.41", a line
+    # split on the wrong separator, no).
+    return any(fields) and all(
+        not any(numeric(token) for token in field.split()) for field in fields) \
         and any(c.isalpha() for f in fields for c in f)
 
 
 class _RowReader:
     """Turns split lines into ControlPoints, collecting errors with file:line."""
 
-    def __init__(self, name: str, sep: str, geographic: bool, crs: Optional[pyproj.CRS]):
+    def __init__(self, name: str, sep: str, geographic: bool, crs: Optional[pyproj.CRS],
+                 detected: bool = False):
         self.name = name
+        self.sep = sep
+        self.detected = detected
         self.comma_decimals = sep in (";", "\t")
         self.geographic = geographic
         self.crs = crs
@@ -543,7 +554,8 @@ class _RowReader:
     def read(self, number: int, fields: List[str]) -> Optional[ControlPoint]:
         layout = self.layout
         if len(fields) < layout.width:
-            self.error(number, f"expected {self.expected()}, got {len(fields)}")
+            self.error(number, f"expected {self.expected()}, got {len(fields)}"
+                               f"{self.separator_hint(fields)}")
             return None
         label = fields[layout.label]
         if not label:
@@ -558,6 +570,15 @@ class _RowReader:
         return ControlPoint(label=label, x=x, y=y, z=z,
                             text=CoordinateText(x_text, y_text, z_text),
                             marker_id=marker_id, source=f"{self.name}:{number}")
+
+    def separator_hint(self, fields: List[str]) -> str:
+        # Hand-edited files mix tabs and spaces; the detected separator then glues columns.
+        if self.sep == _WHITESPACE or not self.detected:
+            return ""
+        if len(" ".join(fields).split()) < self.layout.width:
+            return ""
+        return (f" (separator {_SEPARATOR_WORDS[self.sep]} detected from the file; if the "
+                f"columns are separated by spaces, pass separator='space')")
 
     def value(self, number: int, fields: List[str], role: str) -> Optional[Tuple[float, str]]:
         column = getattr(self.layout, role)
