@@ -215,6 +215,10 @@ PRESETS: Dict[str, Dict[str, Any]] = {
         # small markers have cells of 3-6 px: a larger window would reach across a cell and pull
         # the corner towards the next edge
         "corner_refinement_win_size": 3,
+        # OpenCV >= 4.9 also caps the window at this fraction of a cell; its default 0.3 shrinks
+        # the window on small markers until the corners get worse than unrefined ones (centre
+        # error 0.63 px against 0.13 px on 22 px 3x3 markers). 1.0 restores 4.8's behaviour.
+        "relative_corner_refinment_win_size": 1.0,
     },
 }
 
@@ -281,10 +285,15 @@ def supported_parameters() -> Tuple[str, ...]:
 def to_opencv_parameters(config: DetectorConfig) -> "cv2.aruco.DetectorParameters":
     """The one place where a ``DetectorConfig`` becomes OpenCV parameters."""
     params = cv2.aruco.DetectorParameters()
+    preset = PRESETS.get(config.preset, {})
     for name, value in config.aruco_values().items():
         if not hasattr(params, name):
-            # a job file written for a newer OpenCV still runs on an older one
-            logger.warning("OpenCV %s has no detector parameter %s; ignoring it", cv2.__version__, name)
+            # a job file written for a newer OpenCV still runs on an older one; a preset's value
+            # for a newer OpenCV is expected to be missing on an older one and not worth a warning
+            quiet = preset.get(python_name(name)) == value
+            (logger.debug if quiet else logger.warning)(
+                "OpenCV %s has no detector parameter %s; ignoring it", cv2.__version__, name
+            )
             continue
         setattr(params, name, value)
     return params

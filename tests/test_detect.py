@@ -1,0 +1,133 @@
+"""Detection on synthetic photos whose truth is exact (find_gcp.synthetic)."""
+
+import cv2
+import numpy as np
+import pytest
+
+from find_gcp.api import detect_markers
+from find_gcp.detect import Detector, build_config, decode_margin, marker_cells, quad_centre, resolve_duplicates
+from find_gcp.synthetic.camera import Camera
+from find_gcp.synthetic.effects import Effects
+from find_gcp.synthetic.markers import MarkerSpec
+from find_gcp.synthetic.scene import render_marker_patch, render_view
+from find_gcp.types import MarkerDetection
+
+
+def gray(view):
+    return cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY)
+
+
+def centre_error(detection, truth):
+    return float(np.hypot(detection.col - truth.centre[0], detection.row - truth.centre[1]))
+
+
+@pytest.fixture(scope="module")
+def grey_3x3_view():
+    # Find-GCP's field set-up: grey 3x3 markers of ~22 px seen from 50 m, a little blur, noise, JPEG.
+    cam = Camera.nadir(1200, 900, focal_px=1400, x=0, y=0, altitude=50, yaw_deg=10, tilt_deg=3)
+    rng = np.random.default_rng(7)
+    specs = [MarkerSpec(i, float(rng.uniform(-14, 14)), float(rng.uniform(-10, 10)), side_m=0.8,
+                        rotation_deg=float(rng.uniform(0, 90)), dictionary="DICT_3X3_32", white=95)
+             for i in range(0, 16, 2)]
+    return render_view(cam, specs, seed=3, effects=Effects(blur_sigma=0.6, noise_sigma=2.0, jpeg_quality=90))
+
+
+def test_grey_3x3_markers_found_with_float_centres(grey_3x3_view):
+    result = Detector(build_config(dictionary=99)).detect(gray(grey_3x3_view), "view.jpg")
+    truth = {m.marker_id: m for m in grey_3x3_view.visible_markers()}
+    assert len(truth) >= 6
+    found = {d.marker_id: d for d in result.detections}
+    assert set(found) == set(truth), "every visible marker found, no other id"
+    errors = [centre_error(found[i], truth[i]) for i in truth]
+    assert max(errors) < 0.4
+    assert float(np.sqrt(np.mean(np.square(errors)))) < 0.25
+    # float centres: Find-GCP rounds to whole pixels, which alone costs ~0.4 px
+    assert any(abs(d.col - round(d.col)) > 0.01 for d in found.values())
+    assert all(d.image == "view.jpg" and 0 < d.score <= 1 for d in found.values())
+
+
+def test_drone_preset_beats_unrefined_centres(grey_3x3_view):
+    truth = {m.marker_id: m for m in grey_3x3_view.visible_markers()}
+    img = gray(grey_3x3_view)
+
+    def rms(config):
+        found = Detector(config).detect(img).detections
+        return float(np.sqrt(np.mean([centre_error(d, truth[d.marker_id]) ** 2 for d in found])))
+
+    assert rms(build_config(dictionary=99)) < 0.7 * rms(build_config(preset="opencv", dictionary=99))
+
+
+@pytest.mark.parametrize("dictionary, marker_id", [("DICT_4X4_100", 37), ("DICT_3X3_32", 31), ("DICT_5X5_250", 200)])
+def test_corner_order_and_projective_centre_under_tilt(dictionary, marker_id):
+    view = render_marker_patch(44, (61.3, 58.7), size=(130, 120), marker_id=marker_id, dictionary=dictionary,
+                               rotation_deg=33, tilt=(0.12, -0.08), effects=Effects(blur_sigma=0.5))
+    truth = view.markers[0]
+    [d] = detect_markers(view.image, build_config(dictionary=dictionary)).detections
+    assert d.marker_id == marker_id
+    # corners come back in the marker's own order (TL, TR, BR, BL as printed), whatever the rotation
+    assert np.max(np.linalg.norm(np.array(d.corners) - np.array(truth.corners), axis=1)) < 0.35
+    # under perspective the mean of the corners is not the centre; the diagonals' crossing is
+    mean = np.mean(np.array(truth.corners), axis=0)
+    assert np.hypot(*(mean - truth.centre)) > 0.5
+    assert centre_error(d, truth) < 0.2
+
+
+def test_quad_centre_is_diagonal_intersection():
+    # the image of a square's centre under a homography
+    H = np.array([[30.0, 4.0, 100.0], [-3.0, 28.0, 50.0], [0.02, 0.01, 1.0]])
+    sq = np.array([[0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1], [0.5, 0.5, 1]], float).T
+    p = H @ sq
+    p = (p[:2] / p[2]).T
+    assert np.allclose(quad_centre(p[:4]), p[4], atol=1e-9)
+
+
+def test_score_drops_when_cells_are_ambiguous():
+    clean = render_marker_patch(40, (50, 50), marker_id=5)
+    d = detect_markers(clean.image).detections[0]
+    img = cv2.cvtColor(clean.image, cv2.COLOR_BGR2GRAY)
+    expected = marker_cells("DICT_4X4_100", 5)
+    assert decode_margin(img, np.array(d.corners), expected) > 0.8
+    # grey out one inner cell to the threshold: the margin must collapse
+    washed = img.copy()
+    corners = np.array(truth_corners(clean))
+    cell = (corners[2] - corners[0]) / 6
+    c0 = corners[0] + cell * np.array([2, 2])
+    r, c = int(round(c0[1])), int(round(c0[0]))
+    washed[r:r + int(cell[1]), c:c + int(cell[0])] = (235 + 20) // 2
+    assert decode_margin(washed, np.array(d.corners), expected) < 0.3
+
+
+def truth_corners(view):
+    return view.markers[0].corners
+
+
+def test_marker_free_ground_gives_no_detections():
+    cam = Camera.nadir(800, 600, focal_px=1400, x=100, y=100, altitude=50)
+    view = render_view(cam, [], seed=11, effects=Effects(noise_sigma=2.0, jpeg_quality=90))
+    for dictionary in ("DICT_4X4_100", "DICT_3X3_32"):
+        assert Detector(build_config(dictionary=dictionary)).detect(gray(view)).detections == ()
+
+
+def test_duplicates_keep_the_better_read_and_report_the_other():
+    def det(score, side, col):
+        c = ((col, 0.0), (col + side, 0.0), (col + side, side), (col, side))
+        return MarkerDetection("a.jpg", 3, c, (col + side / 2, side / 2), side, score)
+
+    kept, problems = resolve_duplicates([det(0.5, 30, 0), det(0.9, 20, 100), det(0.9, 25, 200)], "a.jpg")
+    assert len(kept) == 1 and kept[0].score == 0.9 and kept[0].side_px == 25
+    assert len(problems) == 2 and all(p.kind == "duplicate" and "marker 3" in p.message for p in problems)
+
+
+def test_two_prints_of_one_id_in_one_photo():
+    cam = Camera.nadir(800, 600, focal_px=1400, x=0, y=0, altitude=40)
+    specs = [MarkerSpec(4, -5.0, 0.0, side_m=1.0), MarkerSpec(4, 5.0, 0.0, side_m=1.0)]
+    result = Detector(build_config()).detect(gray(render_view(cam, specs, seed=2)), "dup.jpg")
+    assert [d.marker_id for d in result.detections] == [4]
+    assert len(result.problems) == 1 and result.problems[0].kind == "duplicate"
+
+
+def test_bgr_and_gray_inputs_agree():
+    view = render_marker_patch(40, (50.2, 49.6), marker_id=9)
+    a = detect_markers(view.image).detections
+    b = detect_markers(cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY)).detections
+    assert a == b and len(a) == 1
