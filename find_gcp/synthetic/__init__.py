@@ -19,3 +19,7 @@ __all__ = [
     "GroundTexture", "PathFeature", "render_plane", "render_samples", "TruthMarker", "View",
     "patch_homography", "render_marker_patch", "render_view",
 ]
+
+from .flight import FlightTruth, GcpTruth, ImageTruth, load_flight_truth, make_flight  # noqa: E402
+
+__all__ += ["FlightTruth", "GcpTruth", "ImageTruth", "load_flight_truth", "make_flight"]

@@ -239,8 +239,13 @@ def _distort(xn, yn, dist):
     return xd, yd
 
 
-def _newton_undistort(xd, yd, xn, yn, dist, iterations: int = 4):
-    """Refine undistorted coordinates (xn, yn) so that distort(xn, yn) == (xd, yd)."""
+def _newton_undistort(xd, yd, xn, yn, dist, iterations: int = 6, tol: float = 1e-13):
+    """Refine undistorted coordinates (xn, yn) so that distort(xn, yn) == (xd, yd).
+
+    Newton converges quadratically from OpenCV's estimate, so two or three steps reach the
+    tolerance (normalised units: 1e-13 is ~1e-10 px); stop there, each step costs as much as
+    the whole rest of the ray computation.
+    """
     k1, k2, p1, p2, k3 = dist
     xn = xn.copy()
     yn = yn.copy()
@@ -255,6 +260,9 @@ def _newton_undistort(xd, yd, xn, yn, dist, iterations: int = 4):
         b = 2 * xn * yn * dradial + 2 * p1 * xn + 2 * p2 * yn
         c = 2 * xn * yn * dradial + 2 * p1 * xn + 2 * p2 * yn
         d = radial + 2 * yn * yn * dradial + 6 * p1 * yn + 2 * p2 * xn
+        finite = np.isfinite(fx) & np.isfinite(fy)
+        if not finite.any() or max(np.abs(fx[finite]).max(), np.abs(fy[finite]).max()) < tol:
+            break
         det = a * d - b * c
         with np.errstate(divide="ignore", invalid="ignore"):
             step_x = (d * fx - b * fy) / det
