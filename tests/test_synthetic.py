@@ -267,11 +267,14 @@ def test_make_flight_writes_photos_coordinates_and_truth(tmp_path):
     again = load_flight_truth(tmp_path / "truth.json")
     assert [im.name for im in again.images] == [im.name for im in truth.images]
     assert json.loads((tmp_path / "truth.json").read_text())["epsg"] == 32634
-    im = again.images[0]
-    photo = cv2.imread(str(tmp_path / "flight" / im.name), cv2.IMREAD_COLOR)
-    found = detect(photo)
-    for m in im.markers:
-        assert np.linalg.norm(found[m.marker_id].mean(axis=0) - np.array(m.centre)) < 0.5
+    for im in again.images:
+        photo = cv2.imread(str(tmp_path / "flight" / im.name), cv2.IMREAD_COLOR)
+        found = detect(photo)
+        for m in im.markers:
+            assert np.linalg.norm(found[m.marker_id].mean(axis=0) - np.array(m.centre)) < 0.5
+        # Whatever the detector finds is listed, whole or cut by the border.
+        assert set(found) <= {m.marker_id for m in im.markers + im.partial}
+        assert not {m.marker_id for m in im.markers} & {m.marker_id for m in im.partial}
     exif = Image.open(tmp_path / "flight" / im.name).getexif()
     assert exif[0x010F] == "DJI" and 0x0132 in exif and 0x0112 not in exif  # no Orientation tag
     assert exif.get_ifd(0x8825)[0x0001] == "N"

@@ -73,8 +73,11 @@ class GcpTruth:
 class ImageTruth:
     name: str
     camera: Camera
-    #: markers wholly visible in this photo, by id
+    #: markers wholly visible in this photo (quiet zone included): a detector should find these
     markers: Tuple[TruthMarker, ...]
+    #: markers cut by the image border (some of the print inside, not all): a detector may or
+    #: may not find them, so a score should neither require nor penalise them
+    partial: Tuple[TruthMarker, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -125,15 +128,17 @@ class FlightTruth:
                     "name": im.name, "width": im.camera.width, "height": im.camera.height,
                     "camera": {"K": _rl(im.camera.K), "dist": list(im.camera.dist),
                                "R": _rl(im.camera.R, 12), "t": _rl(im.camera.t, 9)},
-                    "markers": [
-                        {"marker_id": m.marker_id, "label": by_id[m.marker_id],
-                         "centre": _rl(m.centre), "corners": _rl(m.corners), "side_px": _r(m.side_px)}
-                        for m in im.markers
-                    ],
+                    "markers": [_marker_json(m, by_id) for m in im.markers],
+                    "partial": [_marker_json(m, by_id) for m in im.partial],
                 }
                 for im in self.images
             ],
         }
+
+
+def _marker_json(m: TruthMarker, labels: Dict[int, str]) -> dict:
+    return {"marker_id": m.marker_id, "label": labels[m.marker_id], "centre": _rl(m.centre),
+            "corners": _rl(m.corners), "side_px": _r(m.side_px)}
 
 
 def _r(v: float, nd: int = 6) -> float:
@@ -165,12 +170,15 @@ def load_flight_truth(path: Union[str, Path]) -> FlightTruth:
     for im in data["images"]:
         c = im["camera"]
         cam = Camera(im["width"], im["height"], c["K"], c["R"], c["t"], c["dist"])
-        markers = tuple(
-            TruthMarker(m["marker_id"], tuple(tuple(p) for p in m["corners"]), tuple(m["centre"]),
-                        m["side_px"], specs[m["marker_id"]], True)
-            for m in im["markers"]
-        )
-        images.append(ImageTruth(im["name"], cam, markers))
+
+        def markers(key: str, visible: bool):
+            return tuple(
+                TruthMarker(m["marker_id"], tuple(tuple(p) for p in m["corners"]), tuple(m["centre"]),
+                            m["side_px"], specs[m["marker_id"]], visible)
+                for m in im.get(key, [])
+            )
+
+        images.append(ImageTruth(im["name"], cam, markers("markers", True), markers("partial", False)))
     return FlightTruth(path.parent / data["image_dir"], tuple(images), tuple(gcps), data["epsg"],
                        data["dictionary"], tuple(data["origin"]), None, path)
 
@@ -311,7 +319,8 @@ def make_flight(
             lon, lat = to_latlon.transform(origin[0] + C[0], origin[1] + C[1])
             gps = (lat, lon, elevation + C[2])
         _write_jpeg(out_dir / name, view.image, jpeg_quality, _exif(k, cam, focal_px, gps))
-        images.append(ImageTruth(name, cam, view.visible_markers()))
+        partial = tuple(m for m in view.markers if not m.visible and _touches(cam, m.spec))
+        images.append(ImageTruth(name, cam, view.visible_markers(), partial))
         logger.debug("wrote %s with %d markers", name, len(view.visible_markers()))
 
     gcps = tuple(
@@ -364,6 +373,18 @@ def _whole_in(camera: Camera, spec: MarkerSpec, margin_px: float) -> bool:
     px = camera.project(spec.outline_world(spec.quiet_zone_cells))
     return bool(np.all(np.isfinite(px)) and px[:, 0].min() >= margin_px and px[:, 1].min() >= margin_px
                 and px[:, 0].max() <= camera.width - 1 - margin_px and px[:, 1].max() <= camera.height - 1 - margin_px)
+
+
+def _touches(camera: Camera, spec: MarkerSpec) -> bool:
+    """Whether any of the print (quiet zone included) falls inside the image."""
+    px = camera.project(spec.outline_world(spec.quiet_zone_cells, per_edge=32))
+    px = px[np.all(np.isfinite(px), axis=1)]
+    inside = (px[:, 0] >= -0.5) & (px[:, 0] <= camera.width - 0.5) & (px[:, 1] >= -0.5) & (px[:, 1] <= camera.height - 0.5)
+    if inside.any():
+        return True
+    # An image wholly inside one (huge) marker has no outline point inside: test its centre.
+    c = camera.pixels_to_plane(np.array([(camera.width - 1) / 2]), np.array([(camera.height - 1) / 2]), spec.z)
+    return bool(np.any(spec.shade(c[0], c[1])[1]))
 
 
 def _latlon_transformer(epsg: int):
