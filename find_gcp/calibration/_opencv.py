@@ -1,0 +1,76 @@
+"""Every OpenCV call whose signature or output shape drifted between 4.8 and 5.x.
+
+Kept in one place so an OpenCV upgrade is one file to check. Facts this relies on:
+
+- 4.7 replaced ``cv2.aruco.CharucoBoard_create`` and ``interpolateCornersCharuco`` with the
+  ``CharucoBoard(size, square, marker, dictionary)`` constructor and ``CharucoDetector``; find-gcp
+  requires OpenCV >= 4.8, so only the new API is used.
+- 4.6 changed the layout of boards with an even number of rows; ``setLegacyPattern(True)``
+  restores the old one (stock vendor boards, calib.io before 2022).
+- ``detectBoard`` returns corners as (N, 1, 2) and ids as (N, 1) on 4.x, (N, 2) and (N,) on 5.x,
+  and ``None`` when nothing was found on both.
+"""
+
+from __future__ import annotations
+
+from typing import Optional, Tuple
+
+import cv2
+import numpy as np
+
+
+def charuco_board(squares: Tuple[int, int], square: float, marker: float, dictionary, legacy: bool):
+    """An OpenCV ChArUco board; ``squares`` is (columns, rows)."""
+    board = cv2.aruco.CharucoBoard((int(squares[0]), int(squares[1])), float(square), float(marker), dictionary)
+    board.setLegacyPattern(bool(legacy))
+    return board
+
+
+def charuco_detector(board):
+    params = cv2.aruco.CharucoParameters()
+    # A corner needs only one neighbouring marker (default 2): corners at the image border,
+    # where half the markers are cut off, are the ones that pin down the distortion there.
+    params.minMarkers = 1
+    return cv2.aruco.CharucoDetector(board, params)
+
+
+def detect_charuco(detector, gray: np.ndarray) -> Tuple[np.ndarray, np.ndarray, int]:
+    """(corners (N, 2) float64, corner ids (N,) int, number of markers seen)."""
+    corners, ids, marker_corners, marker_ids = detector.detectBoard(gray)
+    n_markers = 0 if marker_ids is None else int(np.asarray(marker_ids).size)
+    if corners is None or ids is None or len(corners) == 0:
+        return np.zeros((0, 2)), np.zeros(0, dtype=int), n_markers
+    return (np.asarray(corners, dtype=np.float64).reshape(-1, 2),
+            np.asarray(ids, dtype=int).reshape(-1), n_markers)
+
+
+def charuco_corner_points(board) -> np.ndarray:
+    """Board-frame (x, y, 0) of every chessboard corner, indexed by corner id, (N, 3) float64."""
+    return np.asarray(board.getChessboardCorners(), dtype=np.float64).reshape(-1, 3)
+
+
+def charuco_markers(board) -> Tuple[np.ndarray, np.ndarray]:
+    """(marker ids (M,), marker corners (M, 4, 3)) in the board frame."""
+    ids = np.asarray(board.getIds(), dtype=int).reshape(-1)
+    corners = np.asarray(board.getObjPoints(), dtype=np.float64).reshape(-1, 4, 3)
+    return ids, corners
+
+
+def marker_cells(dictionary, marker_id: int) -> np.ndarray:
+    """The marker's cells including its one-cell black border, (n+2, n+2) bool, True = white."""
+    n = int(dictionary.markerSize) + 2
+    img = dictionary.generateImageMarker(int(marker_id), n, borderBits=1)
+    return np.asarray(img).reshape(n, n) > 127
+
+
+def find_chessboard(gray: np.ndarray, inner: Tuple[int, int]) -> Optional[np.ndarray]:
+    """Inner corners of a plain chessboard, (N, 2) float64 in OpenCV's row-major order, or None.
+
+    ``findChessboardCornersSB`` (4.0+) is both more robust and more accurate than the classic
+    detector + cornerSubPix.
+    """
+    found, corners = cv2.findChessboardCornersSB(gray, (int(inner[0]), int(inner[1])),
+                                                 flags=cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY)
+    if not found or corners is None:
+        return None
+    return np.asarray(corners, dtype=np.float64).reshape(-1, 2)
