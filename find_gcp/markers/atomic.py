@@ -19,6 +19,10 @@ from ..errors import OutputError
 
 
 def write_files_atomically(files: Dict[Path, bytes]) -> List[Path]:
+    for target in files:
+        # checked up front: os.replace would fail only after earlier files had been replaced
+        if target.is_dir():
+            raise OutputError(f"cannot write {target}: it is a folder; choose another output name")
     temps: List[Path] = []
     try:
         for target, data in files.items():
