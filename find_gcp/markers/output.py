@@ -7,13 +7,14 @@ import os
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Union
 
+from .. import dictionaries
 from ..errors import ConfigError
 from .atomic import write_files_atomically
 from .drawing import Page
 from .layout import FIT, Paper, parse_paper, sheet_pages
 from .pdf import pdf_bytes
 from .png import png_bytes
-from .render import MarkerArt, verify_marker
+from .render import QUIET_CELLS_GREY, QUIET_CELLS_WHITE, MarkerArt, verify_marker
 from .svg import svg_text
 
 logger = logging.getLogger(__name__)
@@ -79,9 +80,6 @@ def write_markers(
 def make_arts(dictionary: str, ids: Sequence[int], size_cm: float, *, grey: Optional[int] = None,
               quiet_cells: Optional[float] = None, cross: bool = False) -> List[MarkerArt]:
     """The markers to print. ``grey``: white cells/background at that grey level (Find-GCP --gray)."""
-    from .. import dictionaries
-    from .render import QUIET_CELLS_GREY, QUIET_CELLS_WHITE
-
     if not size_cm > 0:
         raise ConfigError(f"--size-cm must be positive, got {size_cm:g}")
     name = dictionaries.resolve_name(dictionary)
