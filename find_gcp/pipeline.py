@@ -1,20 +1,40 @@
 """Run detection over a set of photos and assemble the GCP measurements.
 
-``find_gcps`` is the one library call behind ``find-gcp detect``; a survey script calls it too.
+Two doors, one engine:
+
+- ``find_gcps(paths, config, points, ...)`` — the library call for survey scripts;
+- ``run(job, progress)`` — a whole job (``find_gcp.config.Job``): discover, detect in parallel
+  with the resume cache, assemble, write every output atomically and ``summary.json``.
+  ``find-gcp run`` and ``find-gcp detect`` both end here.
+
 One unreadable photo is a *problem* recorded in the result, never an exception that ends a run
 of 2,000 photos.
+
+Parallelism: a pool of worker processes (``spawn``/``forkserver``-safe: a top-level worker
+function, the detector built once per worker in the initializer). Each worker holds one decoded
+photo at a time and the main process keeps at most ``2 x workers`` photos in flight, so memory
+does not grow with the survey. Results come back in completion order, are appended to the cache
+by the main process only, and are sorted by path before anything is assembled or written: the
+outputs do not depend on the worker count or on timing.
 """
 
 from __future__ import annotations
 
+import concurrent.futures as cf
+import fnmatch
 import logging
+import multiprocessing
 import os
+import signal
+import sys
 import time
-from typing import Callable, Iterable, List, Optional, Sequence, Union
+from collections import Counter, defaultdict
+from dataclasses import dataclass, field
+from typing import Callable, Dict, Iterable, List, Optional, Sequence, Tuple, Union
 
 from .detect import Detector, DetectorConfig, preset_config
-from .errors import ImageReadError
-from .images import discover_images, read_gray
+from .errors import ConfigError, ImageReadError
+from .images import discover_images, file_identity, read_gray
 from .measurements import assemble
 from .types import ControlPointSet, ImageResult, Problem, RunResult, RunSummary
 
@@ -43,6 +63,139 @@ def process_image(path: str, detector: Detector) -> ImageResult:
     return result
 
 
+# ------------------------------------------------------------------------------ executor
+
+_worker_detector: Optional[Detector] = None
+
+
+def _init_worker(config: DetectorConfig) -> None:
+    """Once per worker process: one detector, one OpenCV thread, Ctrl-C left to the parent."""
+    global _worker_detector
+    import cv2
+
+    # N processes x OpenCV's own thread pool would oversubscribe the cores
+    cv2.setNumThreads(1)
+    # the parent sees Ctrl-C too and shuts the pool down; workers printing tracebacks would
+    # only bury its message
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _worker_detector = Detector(config)
+
+
+def _work(path: str) -> ImageResult:
+    assert _worker_detector is not None, "worker not initialised"
+    return process_image(path, _worker_detector)
+
+
+def _mp_context():
+    # fork after threads (tqdm's monitor, OpenCV's pool) can deadlock a child; forkserver forks
+    # from a clean single-threaded server, spawn is the portable fallback (Windows, macOS)
+    method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+    return multiprocessing.get_context(method)
+
+
+def worker_count(workers: Optional[int]) -> int:
+    """``workers`` as asked; 0 or None means one per core this process may use."""
+    if workers:
+        return workers
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+@dataclass
+class ProcessStats:
+    """How the per-image results were obtained."""
+
+    #: results taken from the resume cache
+    cache_hits: int = 0
+    #: images read and detected in this run
+    processed: int = 0
+    workers: int = 1
+
+
+def process_images(
+    paths: Sequence[str],
+    config: DetectorConfig,
+    *,
+    workers: Optional[int] = 1,
+    cache=None,
+    progress: Optional[Progress] = None,
+) -> Tuple[List[ImageResult], ProcessStats]:
+    """Results of every photo of ``paths`` (sorted by path), from ``cache`` where it has them.
+
+    ``cache`` is a ``find_gcp.cache.ResultCache`` (or None); each fresh result is appended to it
+    as soon as it arrives, so an interrupted run loses nothing already done.
+    """
+    stats = ProcessStats()
+    total = len(paths)
+    results: List[ImageResult] = []
+    todo: List[Tuple[str, Optional[tuple]]] = []
+    for path in paths:
+        ident = None
+        if cache is not None:
+            try:
+                ident = (os.path.abspath(path), *file_identity(path))
+            except (OSError, ImageReadError):
+                ident = None  # vanished or odd: process_image says what is wrong with it
+            hit = cache.get(ident) if ident is not None else None
+            if hit is not None:
+                results.append(hit)
+                stats.cache_hits += 1
+                if progress is not None:
+                    progress(len(results), total, hit)
+                continue
+        todo.append((path, ident))
+
+    def done(result: ImageResult, ident) -> None:
+        stats.processed += 1
+        if cache is not None and ident is not None:
+            cache.put(ident, result)
+        results.append(result)
+        if progress is not None:
+            progress(len(results), total, result)
+
+    n = min(worker_count(workers), len(todo))
+    stats.workers = max(1, n)
+    if n <= 1:
+        detector = Detector(config)
+        for path, ident in todo:
+            done(process_image(path, detector), ident)
+    else:
+        _run_pool(todo, config, n, done)
+    results.sort(key=lambda r: r.path)
+    return results, stats
+
+
+def _run_pool(todo, config: DetectorConfig, n: int, done) -> None:
+    pending: Dict[cf.Future, tuple] = {}
+    queue = iter(todo)
+    with cf.ProcessPoolExecutor(max_workers=n, mp_context=_mp_context(), initializer=_init_worker,
+                                initargs=(config,)) as pool:
+        try:
+            while True:
+                # at most 2 photos per worker in flight: each worker has its next one queued,
+                # nothing more is decoded or held anywhere
+                while len(pending) < 2 * n:
+                    item = next(queue, None)
+                    if item is None:
+                        break
+                    pending[pool.submit(_work, item[0])] = item
+                if not pending:
+                    break
+                finished, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+                for future in sorted(finished, key=lambda f: pending[f][0]):
+                    path, ident = pending.pop(future)
+                    done(future.result(), ident)
+        except BaseException:
+            for future in pending:
+                future.cancel()
+            raise
+
+
+# ------------------------------------------------------------------------------ assembly
+
+
 def find_gcps(
     paths: Union[PathLike, Iterable[PathLike]],
     config: Optional[DetectorConfig] = None,
@@ -51,12 +204,17 @@ def find_gcps(
     limit: Optional[int] = None,
     recursive: bool = True,
     progress: Optional[Progress] = None,
+    workers: Optional[int] = 1,
+    cache_path: Optional[PathLike] = None,
+    rebuild: bool = False,
 ) -> RunResult:
     """Detect markers in every photo under ``paths`` and match them to ``control_points``.
 
     ``paths`` are image files and/or folders (walked as ``find_gcp.images.discover_images``
-    says). ``limit`` keeps the N best observations of each GCP. Results are in sorted path
-    order and do not depend on the order of ``paths``.
+    says). ``limit`` keeps the N best observations of each GCP. ``workers`` processes share the
+    photos (0 or None: one per core; 1: this process). ``cache_path`` names a resume cache
+    (``find_gcp.cache``); ``rebuild`` ignores what it holds. Results are in sorted path order
+    and do not depend on the order of ``paths`` or on the number of workers.
     """
     started = time.perf_counter()
     if isinstance(paths, (str, os.PathLike)):
@@ -65,15 +223,41 @@ def find_gcps(
     discovery = discover_images(paths, recursive=recursive)
     for problem in discovery.problems:
         logger.warning("%s", problem)
-    detector = Detector(config)
-    total = len(discovery.images)
-    results: List[ImageResult] = []
-    for done, path in enumerate(discovery.images, start=1):
-        result = process_image(path, detector)
-        results.append(result)
-        if progress is not None:
-            progress(done, total, result)
+    cache = _open_cache(cache_path, config, rebuild)
+    try:
+        results, _ = process_images(discovery.images, config, workers=workers, cache=cache, progress=progress)
+    finally:
+        if cache is not None:
+            cache.close()
     return assemble_result(results, config, control_points, discovery.problems, limit=limit, started=started)
+
+
+def _open_cache(path: Optional[PathLike], config: DetectorConfig, rebuild: bool):
+    if path is None:
+        return None
+    from .cache import ResultCache
+
+    return ResultCache(os.fspath(path), config, rebuild=rebuild)
+
+
+def size_problems(results: Sequence[ImageResult]) -> List[Problem]:
+    """Photos whose size differs from most photos of their folder (another camera, a resized
+    copy, a screenshot): processed, but worth a look before they go into a reconstruction."""
+    by_folder: Dict[str, List[ImageResult]] = defaultdict(list)
+    for r in results:
+        if r.ok:
+            by_folder[os.path.dirname(r.path)].append(r)
+    problems = []
+    for folder in sorted(by_folder):
+        group = by_folder[folder]
+        (size, count), = Counter((r.width, r.height) for r in group).most_common(1)
+        if count * 2 <= len(group):
+            continue  # no majority, no "unexpected" size
+        for r in group:
+            if (r.width, r.height) != size:
+                problems.append(Problem(r.path, f"image is {r.width}x{r.height} but {count} of the {len(group)} "
+                                        f"photos in its folder are {size[0]}x{size[1]}", "unexpected-size"))
+    return problems
 
 
 def assemble_result(
@@ -91,6 +275,9 @@ def assemble_result(
     problems: List[Problem] = list(input_problems)
     for r in results:
         problems.extend(r.problems)
+    for p in size_problems(results):
+        logger.warning("%s", p)
+        problems.append(p)
     problems.extend(assembly.problems)
     read = [r for r in results if r.ok]
     summary = RunSummary(
@@ -112,3 +299,102 @@ def assemble_result(
         dictionary=config.dictionary,
     )
 
+
+# ---------------------------------------------------------------------------------- jobs
+
+
+@dataclass(frozen=True)
+class JobResult:
+    """A finished job: the run, how it was obtained, and what was written."""
+
+    result: RunResult
+    stats: ProcessStats
+    #: output paths written (None: standard output), in job order
+    written: Tuple[Optional[str], ...] = ()
+    #: the summary document (also written to ``job.summary_path`` when set)
+    summary: dict = field(default_factory=dict)
+    #: ODM's warnings about the measurements
+    warnings: Tuple[str, ...] = ()
+
+
+def select_images(job) -> Tuple[Tuple[str, ...], Tuple[Problem, ...]]:
+    """The photos a job processes: discovery over its inputs, then include/exclude patterns.
+
+    Patterns match the file name or the path relative to the input folder (``"*.JPG"``,
+    ``"day2/*"``), case-sensitively as the file system usually is.
+    """
+    discovery = discover_images(job.inputs, recursive=job.recursive)
+    if not job.include and not job.exclude:
+        return discovery.images, discovery.problems
+    roots = [os.path.abspath(p) for p in job.inputs if os.path.isdir(p)]
+
+    def names(path: str) -> List[str]:
+        out = [os.path.basename(path), path.replace(os.sep, "/")]
+        a = os.path.abspath(path)
+        out += [os.path.relpath(a, r).replace(os.sep, "/") for r in roots if a.startswith(r + os.sep)]
+        return out
+
+    def matches(path: str, patterns: Sequence[str]) -> bool:
+        return any(fnmatch.fnmatchcase(n, p) for n in names(path) for p in patterns)
+
+    kept = tuple(p for p in discovery.images
+                 if (not job.include or matches(p, job.include)) and not matches(p, job.exclude))
+    return kept, discovery.problems
+
+
+def read_job_points(job) -> Optional[ControlPointSet]:
+    if job.coordinates is None:
+        return None
+    from .coordinates import read_control_points
+
+    c = job.coordinates
+    return read_control_points(c.path, separator=c.separator, crs=c.crs, columns=c.columns, axis_order=c.axis_order)
+
+
+def run(job, progress: Optional[Progress] = None, *, stdout=None) -> JobResult:
+    """Run a ``find_gcp.config.Job``: everything checked first, then detection, then outputs.
+
+    Outputs and ``summary.json`` are written atomically: a run that fails (or is killed) leaves
+    the previous ones in place. ``stdout`` receives outputs whose path is None.
+    """
+    from . import summary as summary_mod
+    from .config import validate_outputs
+    from .formats import gcp_warnings, get_format, write_gcp_file
+
+    started = time.perf_counter()
+    validate_outputs(job)
+    points = read_job_points(job)  # coordinate file errors stop the job before any photo is read
+    images, input_problems = select_images(job)
+    for problem in input_problems:
+        logger.warning("%s", problem)
+    if not images:
+        where = ", ".join(job.inputs)
+        raise ConfigError(f"no photos found in {where} (looked for .jpg .jpeg .png .tif .tiff"
+                          + (", after include/exclude" if job.include or job.exclude else "") + ")")
+    cache = _open_cache(job.cache_path, job.detector, job.rebuild)
+    try:
+        results, stats = process_images(images, job.detector, workers=job.workers, cache=cache, progress=progress)
+        if cache is not None:
+            cache.compact()
+    finally:
+        if cache is not None:
+            cache.close()
+    # no timing in the RunResult: the JSON output embeds its summary, and outputs must be byte
+    # identical run after run (resumed or not, any worker count); the time is in summary.json
+    result = assemble_result(results, job.detector, points, input_problems, limit=job.limit)
+    written = []
+    needs_points = False
+    for out in job.outputs:
+        fmt = get_format(out.format)
+        needs_points = needs_points or fmt.needs_coordinates
+        if out.path is not None:
+            os.makedirs(os.path.dirname(os.path.abspath(out.path)), exist_ok=True)
+        write_gcp_file(result, fmt, out.path if out.path is not None else (stdout or sys.stdout))
+        written.append(out.path)
+    warnings = tuple(gcp_warnings(result)) if needs_points else ()
+    for w in warnings:
+        logger.warning("%s", w)
+    doc = summary_mod.build_summary(result, stats, job, written, warnings, time.perf_counter() - started)
+    if job.summary_path is not None:
+        summary_mod.write_summary(doc, job.summary_path)
+    return JobResult(result=result, stats=stats, written=tuple(written), summary=doc, warnings=warnings)

@@ -10,16 +10,17 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from typing import Any, Dict, List, Optional
 
 from .. import dictionaries
 from ..detect import CORNER_REFINEMENT, DEFAULT_PRESET, PRESETS, build_config, effective_parameters
+from ..config import CoordinatesSpec, Job, OutputSpec, load_job
 from ..errors import ConfigError
 from ..formats import format_names, gcp_warnings, get_format, write_gcp_file
-from ..pipeline import find_gcps
 from ..types import RunResult
-from .progress import progress_bar, wanted
+from .run import add_job_flags, common_overrides, execute
 
 logger = logging.getLogger("find_gcp.cli")
 
@@ -66,11 +67,11 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     )
     p.add_argument("names", metavar="PATH", nargs="*", help="image files and/or folders")
     g = p.add_argument_group("general (as in Find-GCP's gcp_find.py)")
-    g.add_argument("-d", "--dict", default="DICT_4X4_100",
+    g.add_argument("-d", "--dict", default=None,
                    help="marker dictionary: Find-GCP number (1 = DICT_4X4_100, 99 = the 3x3 set), "
                         "or a name (DICT_4X4_100, 3x3); default DICT_4X4_100; --list shows them")
     g.add_argument("-o", "--output", help="output file (default: stdout); written atomically")
-    g.add_argument("-t", "--type", default="plain", type=_format_name, metavar="TYPE",
+    g.add_argument("-t", "--type", default=None, type=_format_name, metavar="TYPE",
                    help=f"output format, case-insensitive: {', '.join(format_names())} (default: plain, "
                         "Find-GCP's layout without -t)")
     g.add_argument("-i", "--input", help="GCP coordinate file: label x y z (space, tab, comma or semicolon separated)")
@@ -86,10 +87,18 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     g.add_argument("-v", "--verbose", action="count", default=0, help="more messages on stderr (-vv: debug)")
     g.add_argument("-q", "--quiet", action="store_true", help="only errors on stderr, no progress bar or summary")
     g.add_argument("--strict", action="store_true", help="exit 1 if any photo or marker had a problem (outputs are still written)")
-    g.add_argument("--no-recursive", dest="recursive", action="store_false", help="do not walk sub-folders")
+    g.add_argument("--no-recursive", dest="recursive", action="store_false", default=None,
+                   help="do not walk sub-folders")
+
+    j = p.add_argument_group("jobs, parallel runs and resume")
+    j.add_argument("--config", metavar="JOB.toml",
+                   help="run a job file (as 'find-gcp run'); PATHs, -o/-t and detector flags given here override it")
+    add_job_flags(j)
+    j.add_argument("--summary", metavar="FILE",
+                   help="also write the run summary as JSON to FILE (job files write summary.json by themselves)")
 
     d = p.add_argument_group("detector settings (override the preset and --aruco_params)")
-    d.add_argument("--preset", default=DEFAULT_PRESET, choices=sorted(PRESETS),
+    d.add_argument("--preset", default=None, choices=sorted(PRESETS),
                    help=f"starting values of the detector settings (default: {DEFAULT_PRESET})")
     d.add_argument("--aruco_params", "--aruco-params", dest="aruco_params", metavar="JSON",
                    help="detector settings from a JSON file of OpenCV parameter names (Find-GCP's format)")
@@ -128,7 +137,7 @@ def _list(args: argparse.Namespace) -> int:
     out.write("Marker dictionaries (-d number or name):\n")
     for info in dictionaries.list_dictionaries():
         out.write(f"  {info.number:>3} : {info.name:<22} {info.n_markers:>5} markers of {info.marker_size}x{info.marker_size} cells\n")
-    config = build_config(preset=args.preset, dictionary=args.dict, params_file=args.aruco_params,
+    config = build_config(preset=args.preset or DEFAULT_PRESET, dictionary=args.dict, params_file=args.aruco_params,
                           overrides=detector_overrides(args))
     out.write(f"\nDetector settings (preset {config.preset}; OpenCV defaults filled in):\n")
     for name, value in effective_parameters(config).items():
@@ -153,59 +162,67 @@ def _read_points(args: argparse.Namespace):
 def run(args: argparse.Namespace) -> int:
     if args.list:
         return _list(args)
+    if args.config:
+        return execute(_job_from_config(args), quiet=args.quiet)
     if not args.names:
         raise ConfigError("no photos given: name image files or folders, e.g. find-gcp detect flight/ -o gcp_list.txt")
     if args.debug or args.adjust or any(getattr(args, f"display_{f[2:]}") is not None for f in FIND_GCP_DISPLAY):
         logger.warning("Find-GCP's --debug/--adjust/display options have no effect in find-gcp")
     if args.limit is not None and args.limit < 1:
         raise ConfigError(f"--limit must be at least 1, got {args.limit}")
-    config = build_config(preset=args.preset, dictionary=args.dict, params_file=args.aruco_params,
+    config = build_config(preset=args.preset or DEFAULT_PRESET, dictionary=args.dict, params_file=args.aruco_params,
                           overrides=detector_overrides(args))
-    points = _read_points(args)
-    fmt = get_format(args.type)
-    # Refuse before reading 2,000 photos, not after.
+    coordinates = _coordinates(args)
+    fmt = get_format(args.type or "plain")
+    # Refuse before reading 2,000 photos, not after (with the messages that name the flags).
     from ..formats import check_requirements
 
-    check_requirements(_empty_result(points), fmt)
+    check_requirements(_empty_result(_read_points(args) if coordinates else None), fmt)
+    job = Job(inputs=tuple(args.names), detector=config, outputs=(OutputSpec(fmt.name, args.output),),
+              coordinates=coordinates, recursive=args.recursive is not False, limit=args.limit,
+              workers=args.workers if args.workers is not None else 0,
+              # the cache lives beside the output file; a run to stdout has nowhere to keep one
+              cache_path=cache_path_for(args.output) if args.output and not args.no_cache else None,
+              rebuild=args.rebuild, strict=args.strict, summary_path=args.summary)
+    return execute(job, quiet=args.quiet)
 
-    with progress_bar(wanted(args.quiet)) as progress:
-        result = find_gcps(args.names, config, points, limit=args.limit, recursive=args.recursive, progress=progress)
-    if result.summary.images_total == 0:
-        raise ConfigError(f"no photos found in {', '.join(args.names)} (looked for .jpg .jpeg .png .tif .tiff)")
 
-    write_gcp_file(result, fmt, args.output if args.output else sys.stdout)
-    for warning in gcp_warnings(result) if fmt.needs_coordinates else []:
-        logger.warning("%s", warning)
-    if not args.quiet:
-        print_summary(result, sys.stderr)
-    if args.strict and result.problems:
-        print(f"find-gcp: {len(result.problems)} problem(s) and --strict: exit 1", file=sys.stderr)
-        return 1
-    return 0
+def cache_path_for(output: str) -> str:
+    """``out/gcp_list.txt`` -> ``out/.gcp_list.txt.find-gcp-cache.jsonl`` (hidden, beside it)."""
+    folder, name = os.path.split(os.path.abspath(output))
+    return os.path.join(folder, f".{name}.find-gcp-cache.jsonl")
+
+
+def _coordinates(args: argparse.Namespace) -> Optional[CoordinatesSpec]:
+    if not args.input:
+        if args.epsg is not None or args.crs is not None:
+            logger.warning("--epsg/--crs given without a coordinate file (-i); they have no effect")
+        return None
+    if args.epsg is not None and args.crs is not None:
+        raise ConfigError("give the CRS once: --epsg or --crs, not both")
+    crs = args.epsg if args.epsg is not None else args.crs
+    return CoordinatesSpec(path=args.input, separator=args.separator, crs=None if crs is None else str(crs),
+                           columns=args.columns, axis_order="lonlat" if args.lonlat else "auto")
+
+
+def _job_from_config(args: argparse.Namespace) -> Job:
+    # coordinate and parameter-file flags have a home in the job file; two sources for one
+    # setting would need a rule nobody remembers
+    for flag, value in (("-i", args.input), ("-s", args.separator), ("--epsg", args.epsg), ("--crs", args.crs),
+                        ("--columns", args.columns), ("--lonlat", args.lonlat or None),
+                        ("--aruco_params", args.aruco_params), ("--summary", args.summary)):
+        if value is not None:
+            raise ConfigError(f"{flag} cannot be combined with --config: set it in the job file {args.config}")
+    overrides = common_overrides(args)
+    overrides["inputs"] = args.names or None
+    overrides["recursive"] = args.recursive
+    if args.output or args.type:
+        fmt = get_format(args.type or "plain")
+        overrides["outputs"] = [OutputSpec(fmt.name, os.path.abspath(args.output) if args.output else None)]
+    return load_job(args.config, overrides)
 
 
 def _empty_result(points) -> RunResult:
     from ..types import RunSummary
 
     return RunResult(images=(), measurements=(), problems=(), summary=RunSummary(), control_points=points)
-
-
-def print_summary(result: RunResult, out) -> None:
-    s = result.summary
-    out.write(
-        f"find-gcp: {s.images_read} of {s.images_total} photos read"
-        + (f", {s.images_skipped} skipped" if s.images_skipped else "")
-        + f"; {s.markers_found} markers found ({result.dictionary})"
-        + (f"; {s.duplicates} duplicate(s) resolved" if s.duplicates else "")
-        + f"; {s.elapsed_s:.1f} s\n"
-    )
-    if result.control_points is not None:
-        out.write(f"find-gcp: {len(s.gcp_images)} of {len(result.control_points)} GCPs measured, "
-                  f"{len(result.measurements)} observations\n")
-        for label, images in s.gcp_images.items():
-            out.write(f"  {label}: {len(images)} image(s)\n")
-        if s.unknown_ids:
-            out.write(f"find-gcp: ids without coordinates (not written): {', '.join(map(str, s.unknown_ids))}\n")
-    skipped = [p for p in result.problems if p.kind == "unreadable"]
-    for p in skipped:
-        out.write(f"  skipped {p}\n")

@@ -1,0 +1,118 @@
+"""The run summary: what a surveyor checks before feeding GCPs to ODM, as data and as text.
+
+``build_summary`` makes the document written to ``summary.json`` (keys below, stable order);
+``format_summary`` the lines printed to stderr at the end of a run. Both read only the run's
+result and statistics, so ``find-gcp run`` and ``find-gcp detect`` report alike.
+
+Document (``format`` = ``find-gcp-summary/1``)::
+
+    {"format", "job", "dictionary", "detector": DetectorConfig.to_dict(), "opencv",
+     "images": {"total", "read", "skipped", "from_cache", "processed", "workers"},
+     "skipped": [{"path", "reason", "kind"}],      # photos not read, and why
+     "markers_found", "duplicates_resolved",
+     "gcps": {label: {"images": [names], "count"}},  # after the limit
+     "gcps_below_odm_minimum": [labels],            # fewer than ODM's 3 images
+     "gcps_not_found": [labels],                    # control points seen in no photo
+     "unknown_ids": [ids],                          # markers without coordinates
+     "problems": [{"source", "message", "kind"}], "warnings": [str],
+     "outputs": [paths or "-" for stdout], "elapsed_s"}
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from typing import Any, Dict, List, Optional, Sequence, TextIO
+
+from .formats.atomic import atomic_write_text
+from .formats.checks import ODM_MIN_IMAGES
+from .measurements import natural_key
+from .types import RunResult
+
+SUMMARY_FORMAT = "find-gcp-summary/1"
+
+#: problem kinds meaning "this photo was not read"
+SKIP_KINDS = ("unreadable", "bad-name", "missing", "symlink-loop")
+
+
+def build_summary(result: RunResult, stats, job=None, written: Sequence[Optional[str]] = (),
+                  warnings: Sequence[str] = (), elapsed_s: Optional[float] = None) -> Dict[str, Any]:
+    import cv2
+
+    s = result.summary
+    points = result.control_points
+    seen = set(s.gcp_images)
+    not_found = sorted((p.label for p in points.points if p.label not in seen), key=natural_key) if points else []
+    skipped = [{"path": p.source, "reason": p.message, "kind": p.kind} for p in result.problems
+               if p.kind in SKIP_KINDS]
+    return {
+        "format": SUMMARY_FORMAT,
+        "job": getattr(job, "source", "") or "",
+        "dictionary": result.dictionary,
+        "detector": job.detector.to_dict() if job is not None else {},
+        "opencv": cv2.__version__,
+        "images": {
+            "total": s.images_total,
+            "read": s.images_read,
+            "skipped": len(skipped),
+            "from_cache": stats.cache_hits,
+            "processed": stats.processed,
+            "workers": stats.workers,
+        },
+        "skipped": skipped,
+        "markers_found": s.markers_found,
+        "duplicates_resolved": s.duplicates,
+        "gcps": {label: {"images": list(names), "count": len(names)} for label, names in s.gcp_images.items()},
+        "gcps_below_odm_minimum": [label for label, names in s.gcp_images.items()
+                                   if len(set(names)) < ODM_MIN_IMAGES],
+        "gcps_not_found": not_found,
+        "unknown_ids": list(s.unknown_ids),
+        "problems": [{"source": p.source, "message": p.message, "kind": p.kind} for p in result.problems],
+        "warnings": list(warnings),
+        "outputs": [w if w is not None else "-" for w in written],
+        "elapsed_s": round(elapsed_s if elapsed_s is not None else s.elapsed_s, 3),
+    }
+
+
+def write_summary(doc: Dict[str, Any], path: str) -> None:
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    with atomic_write_text(path) as out:
+        json.dump(doc, out, indent=2, ensure_ascii=False, allow_nan=False)
+        out.write("\n")
+
+
+def format_summary(doc: Dict[str, Any], has_points: bool = True) -> List[str]:
+    """The summary as lines for stderr (without newlines)."""
+    im = doc["images"]
+    lines = [
+        f"find-gcp: {im['read']} of {im['total']} photos read"
+        + (f", {im['skipped']} skipped" if im["skipped"] else "")
+        + f"; {doc['markers_found']} markers found ({doc['dictionary']})"
+        + (f"; {doc['duplicates_resolved']} duplicate(s) resolved" if doc["duplicates_resolved"] else "")
+        + f"; {doc['elapsed_s']:.1f} s"
+        + (f"; {im['from_cache']} from the cache, {im['processed']} processed" if im["from_cache"] else "")
+    ]
+    if has_points:
+        n_gcps = len(doc["gcps"])
+        total = n_gcps + len(doc["gcps_not_found"])
+        lines.append(f"find-gcp: {n_gcps} of {total} GCPs measured, "
+                     f"{sum(g['count'] for g in doc['gcps'].values())} observations")
+        for label, g in doc["gcps"].items():
+            low = " (below ODM's minimum of 3)" if label in doc["gcps_below_odm_minimum"] else ""
+            lines.append(f"  {label}: {g['count']} image(s){low}")
+        if doc["gcps_not_found"]:
+            lines.append(f"find-gcp: GCPs not found in any photo: {', '.join(doc['gcps_not_found'])}")
+        if doc["unknown_ids"]:
+            lines.append(f"find-gcp: ids without coordinates (not written): {', '.join(map(str, doc['unknown_ids']))}")
+    for s in doc["skipped"]:
+        lines.append(f"  skipped {s['path']}: {s['reason']}")
+    others = [p for p in doc["problems"] if p["kind"] not in SKIP_KINDS]
+    for p in others:
+        if p["kind"] == "unexpected-size":
+            lines.append(f"  check {p['source']}: {p['message']}")
+    return lines
+
+
+def print_summary(doc: Dict[str, Any], out: TextIO, has_points: bool = True) -> None:
+    for line in format_summary(doc, has_points):
+        out.write(line + "\n")
