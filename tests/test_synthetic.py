@@ -248,7 +248,7 @@ def test_shadow_darkens_its_side_only():
 
 def test_make_flight_writes_photos_coordinates_and_truth(tmp_path):
     truth = make_flight(tmp_path / "flight", dictionary="DICT_4X4_100", markers=[11, 12, 2], labels=["GCP11", "GCP12", "CHK-2"],
-                        n_images=6, width=640, height=480, focal_px=440, altitude_m=40, marker_side_m=1.5,
+                        n_images=6, width=640, height=480, focal_px=440, altitude_m=40, marker_side_m=3.0,
                         seed=2, coordinates_path=tmp_path / "gcp.csv", truth_path=tmp_path / "truth.json")
     names = sorted(p.name for p in (tmp_path / "flight").iterdir())
     assert names == [f"DJI_000{i}.JPG" for i in range(1, 7)]  # only photos in the folder
@@ -271,7 +271,8 @@ def test_make_flight_writes_photos_coordinates_and_truth(tmp_path):
         photo = cv2.imread(str(tmp_path / "flight" / im.name), cv2.IMREAD_COLOR)
         found = detect(photo)
         for m in im.markers:
-            assert np.linalg.norm(found[m.marker_id].mean(axis=0) - np.array(m.centre)) < 0.5
+            # ~33 px markers: below ~25 px cornerSubPix itself errs by a pixel or more.
+            assert np.linalg.norm(found[m.marker_id] - np.array(m.corners), axis=1).max() < 0.5
         # Whatever the detector finds is listed, whole or cut by the border.
         assert set(found) <= {m.marker_id for m in im.markers + im.partial}
         assert not {m.marker_id for m in im.markers} & {m.marker_id for m in im.partial}

@@ -131,9 +131,10 @@ def _motion_kernel(length: float, angle_deg: float) -> np.ndarray:
 def vignetting_factor(shape: Tuple[int, int], strength: float) -> np.ndarray:
     """Light factor falling with the squared distance from the centre to 1 - strength at the corners."""
     h, w = shape
-    rows, cols = np.mgrid[0:h, 0:w].astype(np.float32)
-    r2 = ((cols - (w - 1) / 2) ** 2 + (rows - (h - 1) / 2) ** 2) / (((w - 1) / 2) ** 2 + ((h - 1) / 2) ** 2)
-    return 1.0 - strength * r2
+    dc = (np.arange(w, dtype=np.float32) - (w - 1) / 2) ** 2
+    dr = (np.arange(h, dtype=np.float32) - (h - 1) / 2) ** 2
+    r2 = (dr[:, None] + dc[None, :]) / np.float32(((w - 1) / 2) ** 2 + ((h - 1) / 2) ** 2)
+    return np.float32(1.0) - np.float32(strength) * r2
 
 
 def jpeg_round_trip(image_u8: np.ndarray, quality: int) -> np.ndarray:
@@ -145,13 +146,18 @@ def jpeg_round_trip(image_u8: np.ndarray, quality: int) -> np.ndarray:
 
 
 def apply_effects(image: np.ndarray, effects: Effects, *, seed: int = 0,
-                  print_mask: Optional[np.ndarray] = None) -> np.ndarray:
-    """Apply ``effects`` to a float image (H, W[, C], 0..255) and return uint8."""
-    out = np.asarray(image, dtype=np.float32)
+                  print_mask: Optional[np.ndarray] = None, overwrite: bool = False) -> np.ndarray:
+    """Apply ``effects`` to a float image (H, W[, C], 0..255) and return uint8.
+
+    ``overwrite=True`` lets it work in ``image`` itself (float32 only), saving a frame-sized
+    copy -- a 20 MP BGR frame is 260 MB.
+    """
+    out = np.array(image, dtype=np.float32, copy=not (overwrite and image.dtype == np.float32))
     shape = out.shape[:2]
 
     def light(f: np.ndarray) -> np.ndarray:
-        return out * (f[..., None] if out.ndim == 3 else f)
+        out[...] *= f[..., None] if out.ndim == 3 else f
+        return out
 
     for shadow in effects.shadows:
         out = light(shadow.factor(shape))
@@ -159,14 +165,19 @@ def apply_effects(image: np.ndarray, effects: Effects, *, seed: int = 0,
     if effects.vignetting:
         out = light(vignetting_factor(shape, effects.vignetting))
     if effects.blur_sigma > 0:
-        out = cv2.GaussianBlur(out.astype(np.float32), (0, 0), effects.blur_sigma)
+        out = cv2.GaussianBlur(out, (0, 0), effects.blur_sigma, dst=out)  # in place: OpenCV allows it
     if effects.motion_blur_px > 0:
         kernel = _motion_kernel(effects.motion_blur_px, effects.motion_angle_deg)
-        out = cv2.filter2D(out.astype(np.float32), -1, kernel, borderType=cv2.BORDER_REFLECT)
+        out = cv2.filter2D(out, -1, kernel, borderType=cv2.BORDER_REFLECT)
     if effects.noise_sigma > 0:
         rng = np.random.default_rng(seed)
-        out = out + rng.normal(0.0, effects.noise_sigma, size=out.shape).astype(np.float32)
-    result = np.clip(np.rint(out), 0, 255).astype(np.uint8)
+        step = max(1, (1 << 22) // max(1, out[0].size))  # rows per draw: bounded temporaries
+        for r in range(0, out.shape[0], step):
+            chunk = out[r : r + step]
+            chunk += rng.standard_normal(chunk.shape, dtype=np.float32) * np.float32(effects.noise_sigma)
+    np.rint(out, out=out)
+    np.clip(out, 0, 255, out=out)
+    result = out.astype(np.uint8)
     if effects.jpeg_quality is not None:
         result = jpeg_round_trip(result, effects.jpeg_quality)
     return result

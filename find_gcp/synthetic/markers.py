@@ -17,29 +17,16 @@ from typing import Sequence, Tuple
 import cv2
 import numpy as np
 
-#: the name of Find-GCP's 3x3 set (32 markers from ``cv2.aruco.extendDictionary(32, 3)``)
-DICT_3X3_32 = "DICT_3X3_32"
+from find_gcp.dictionaries import DICT_3X3_32, get_dictionary  # noqa: F401  (re-exported)
 
 
 def _dictionary(name) -> "cv2.aruco.Dictionary":
-    """The ArUco dictionary for a name (``DICT_4X4_100``, ``DICT_3X3_32``) or Find-GCP number."""
-    try:
-        from find_gcp.dictionaries import get_dictionary
-    except ImportError:  # pragma: no cover - only before find_gcp.dictionaries existed
-        get_dictionary = None
-    if get_dictionary is not None:
-        return get_dictionary(name)
-    return _fallback_dictionary(str(name))
+    """The ArUco dictionary for any spelling find-gcp accepts (``DICT_4X4_100``, ``3x3``, ``99``).
 
-
-@lru_cache(maxsize=None)
-def _fallback_dictionary(name: str) -> "cv2.aruco.Dictionary":
-    upper = name.strip().upper()
-    if upper in (DICT_3X3_32, "3X3", "99"):
-        return cv2.aruco.extendDictionary(32, 3)
-    if not upper.startswith("DICT_"):
-        upper = "DICT_" + upper
-    return cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, upper))
+    One door for every module: the 3x3 set comes from find_gcp.dictionaries' frozen bits, so
+    the synthetic markers are exactly the ones the detector reads.
+    """
+    return get_dictionary(name)
 
 
 @lru_cache(maxsize=None)

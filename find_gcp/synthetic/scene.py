@@ -89,13 +89,13 @@ def _footprint(pixels: np.ndarray, width: int, height: int, pad: int = 2) -> Opt
 
 def _tint(gray: np.ndarray, soil: np.ndarray, print_weight: Optional[np.ndarray]) -> np.ndarray:
     """BGR float from grey level, soil share and print coverage."""
-    grass = np.asarray(GRASS_TINT, np.float32)
-    dirt = np.asarray(SOIL_TINT, np.float32)
-    factor = grass + (dirt - grass) * soil[..., None]
-    if print_weight is not None:
-        w = print_weight[..., None]
-        factor = factor * (1.0 - w) + w
-    return gray[..., None] * factor
+    out = np.empty(gray.shape + (3,), np.float32)
+    for c in range(3):  # channel by channel: no (H, W, 3) temporaries on a 20 MP frame
+        factor = np.float32(GRASS_TINT[c]) + np.float32(SOIL_TINT[c] - GRASS_TINT[c]) * soil
+        if print_weight is not None:
+            factor += (np.float32(1.0) - factor) * print_weight
+        np.multiply(gray, factor, out=out[..., c])
+    return out
 
 
 def _truth(camera: Camera, spec: MarkerSpec) -> TruthMarker:
@@ -185,7 +185,8 @@ def render_view(
         weight[r0:r1, c0:c1] = patch[..., 2]
 
     bgr = _tint(gray, soil, weight)
-    image = apply_effects(bgr, effects or Effects(), seed=seed, print_mask=weight)
+    del base, gray, soil
+    image = apply_effects(bgr, effects or Effects(), seed=seed, print_mask=weight, overwrite=True)
     return View(image=image, markers=tuple(truths), camera=camera)
 
 
