@@ -40,8 +40,38 @@ def detect_charuco(detector, gray: np.ndarray) -> Tuple[np.ndarray, np.ndarray, 
     n_markers = 0 if marker_ids is None else int(np.asarray(marker_ids).size)
     if corners is None or ids is None or len(corners) == 0:
         return np.zeros((0, 2)), np.zeros(0, dtype=int), n_markers
-    return (np.asarray(corners, dtype=np.float64).reshape(-1, 2),
-            np.asarray(ids, dtype=int).reshape(-1), n_markers)
+    points = np.asarray(corners, dtype=np.float64).reshape(-1, 2) - charuco_offset()
+    return points, np.asarray(ids, dtype=int).reshape(-1), n_markers
+
+
+_OFFSET: Optional[float] = None
+
+
+def charuco_offset() -> float:
+    """The systematic shift of CharucoDetector's corners on this OpenCV, in px (both axes).
+
+    OpenCV 4.7 to 4.12 return every ChArUco corner +0.5 px off (opencv/opencv#25539, fixed by
+    PR #28380 in 2026): a shift that calibration absorbs into the principal point, wrecking
+    it by 0.7 px. Rather than trust a version number, measure it once on a board image whose
+    corners are known exactly: OpenCV draws squares on whole pixels, so the corner at pixel
+    edge k*side is at k*side - 0.5 in OpenCV's pixel-centre convention.
+    """
+    global _OFFSET
+    if _OFFSET is None:
+        side = 40
+        dictionary = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50)
+        board = charuco_board((5, 5), 1.0, 0.7, dictionary, False)
+        img = board.generateImage((5 * side, 5 * side), marginSize=0, borderBits=1)
+        img = cv2.copyMakeBorder(img, side, side, side, side, cv2.BORDER_CONSTANT, value=255)
+        corners, ids, _, _ = cv2.aruco.CharucoDetector(board).detectBoard(img)
+        if corners is None or len(corners) < 8:
+            _OFFSET = 0.0  # cannot measure: assume a correct OpenCV
+        else:
+            truth = charuco_corner_points(board)[np.asarray(ids).reshape(-1), :2] * side + side - 0.5
+            shift = float(np.mean(np.asarray(corners).reshape(-1, 2) - truth))
+            # Only the known bug is corrected; anything else is left visible in the results.
+            _OFFSET = 0.5 if abs(shift - 0.5) < 0.15 else 0.0
+    return _OFFSET
 
 
 def charuco_corner_points(board) -> np.ndarray:

@@ -51,8 +51,8 @@ def kw_ss(name):
 
 @pytest.fixture(scope="session")
 def full_set(tmp_path_factory, spec):
-    """16 views with the board pushed into every part of the frame."""
-    return _render_set(tmp_path_factory, spec, "full", n=16, spread=1.2, distance=0.33)
+    """20 views with the board pushed into every part of the frame."""
+    return _render_set(tmp_path_factory, spec, "full", n=20, spread=1.2, distance=0.33)
 
 
 @pytest.fixture(scope="session")

@@ -1,6 +1,7 @@
 import re
 import xml.etree.ElementTree as ET
 
+import cv2
 import numpy as np
 import pytest
 from PIL import Image
@@ -36,7 +37,13 @@ def test_layout_matches_opencv_board_image(legacy, rows):
     x = (np.arange(500) + 0.5) / 10
     y = (np.arange(rows * 100) + 0.5) / 10
     mine = spec.layout().sample(x[None, :], y[:, None])
-    assert np.mean(np.abs(mine - ref) > 0.5) == 0
+    # OpenCV 4.8's generateImage places markers up to 1 px off their object points (rounding in
+    # its drawing code; 5.x is exact), so differences are allowed on ref's edges only.
+    kernel = np.ones((3, 3), np.uint8)
+    edges = cv2.dilate(ref.astype(np.uint8), kernel) != cv2.erode(ref.astype(np.uint8), kernel)
+    differ = np.abs(mine - ref) > 0.5
+    assert not np.any(differ & ~edges)
+    assert differ.mean() < 0.02
 
 
 def test_legacy_flag_changes_even_row_boards_and_survives_json(tmp_path):

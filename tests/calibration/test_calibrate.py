@@ -18,7 +18,7 @@ def test_full_coverage_recovers_the_camera(full_calibration, true_camera):
     assert np.hypot(m.K[0][2] - K_TRUE[0][2], m.K[1][2] - K_TRUE[1][2]) < 1.0
     worst, _ = model_error(true_camera, m.K, m.dist, SIZE)
     assert worst <= 1.0
-    assert m.rms < 0.2 and len(m.per_view_errors) == 16
+    assert m.rms < 0.2 and len(m.per_view_errors) == 20
     assert set(full_calibration.std_intrinsics) >= {"fx", "cy", "k3"} and full_calibration.std_intrinsics["fx"] > 0
 
 
@@ -86,3 +86,11 @@ def test_mixed_sizes_refused(full_views):
 def test_unknown_model_setting():
     with pytest.raises(CalibrationError, match="unknown model"):
         CalibrationSettings(model="fisheye")
+
+
+def test_detected_corners_sit_on_the_true_projections(full_set, full_views):
+    # Guards the correction of OpenCV 4.7-4.12's +0.5 px ChArUco shift (opencv/opencv#25539).
+    cams = full_set[2]
+    err = np.concatenate([v.image_points - c.project(v.object_points) for v, c in zip(full_views[:5], cams[:5])])
+    assert np.all(np.abs(err.mean(axis=0)) < 0.05)
+    assert np.median(np.hypot(*err.T)) < 0.1

@@ -26,7 +26,7 @@ def test_calibrate_then_undistort(tmp_path, full_set, spec, capsys):
                  "--camera-id", "acme cam 800 600 brown 0.7", "--diagnostics", str(tmp_path / "diag.png")])
     err = capsys.readouterr().err
     assert code == 0, err
-    assert "from 16 views, model full" in err and "coverage:" in err
+    assert "from 20 views, model full" in err and "coverage:" in err
     yml, js = CameraModel.load(tmp_path / "cam.yml"), CameraModel.load(tmp_path / "cam.json")
     np.testing.assert_allclose(yml.K_array, js.K_array)
     assert "acme cam 800 600 brown 0.7" in json.loads((tmp_path / "cameras.json").read_text())
