@@ -1,0 +1,123 @@
+"""End-to-end throughput on full-size drone photos: find-gcp with 1 and N workers, against the floor.
+
+    python bench/throughput.py [--images 8] [--workers N] [--folder DIR]
+
+Renders (once; kept in ``--folder``, default ``$TMPDIR/find-gcp-bench-20mp``) a flight of
+5472x3648 JPEGs — a 20 MP survey camera at 50 m with Find-GCP's grey 3x3 markers — with the
+project's synthetic renderer, then prints seconds per image for:
+
+- decode only: reading each JPEG to grayscale, the floor no detector can beat (one process;
+  divided by N it is the floor of N processes);
+- plain OpenCV: ``cv2.imread`` + gray + ``cv2.aruco.ArucoDetector`` with Find-GCP's parameters
+  (minMarkerPerimeterRate 0.01, perspectiveRemoveIgnoredMarginPerCell 0.33), one process, as
+  Find-GCP's gcp_find.py runs;
+- find-gcp end to end (discovery, decode, detection, scoring, assembly; no cache), 1 worker in
+  this process with OpenCV's own threads, 1 worker with one OpenCV thread, and N worker processes.
+
+Rendering takes ~10 s per photo; timing runs take a few seconds each.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from find_gcp.detect import build_config
+from find_gcp.images import read_gray
+from find_gcp.pipeline import find_gcps, worker_count
+from find_gcp.synthetic.flight import make_flight
+
+WIDTH, HEIGHT = 5472, 3648
+#: a 20 MP 1" camera (8.8 mm, 2.4 um pixels) at 50 m: f = 3667 px, GSD 1.4 cm
+FOCAL_PX = 3667.0
+
+
+def ensure_flight(folder: Path, n: int) -> list:
+    stamp = folder / f".complete-{n}"
+    if not stamp.exists():
+        print(f"rendering {n} photos of {WIDTH}x{HEIGHT} into {folder} (once) ...", file=sys.stderr)
+        make_flight(folder / "photos", dictionary="DICT_3X3_32", grey=True, markers=max(3, n // 2), n_images=n,
+                    width=WIDTH, height=HEIGHT, focal_px=FOCAL_PX, altitude_m=50.0, marker_side_m=0.5, seed=7,
+                    coordinates_path=folder / "gcp.txt")
+        stamp.write_text("ok\n")
+    return sorted(str(p) for p in (folder / "photos").glob("*.JPG"))
+
+
+def timed(fn) -> float:
+    t = time.perf_counter()
+    fn()
+    return time.perf_counter() - t
+
+
+def decode_all(paths) -> None:
+    for p in paths:
+        read_gray(p)
+
+
+def plain_opencv(paths) -> int:
+    params = cv2.aruco.DetectorParameters()
+    params.minMarkerPerimeterRate = 0.01
+    params.perspectiveRemoveIgnoredMarginPerCell = 0.33
+    detector = cv2.aruco.ArucoDetector(cv2.aruco.extendDictionary(32, 3), params)
+    found = 0
+    for p in paths:
+        gray = cv2.cvtColor(cv2.imread(p), cv2.COLOR_BGR2GRAY)
+        _, ids, _ = detector.detectMarkers(gray)
+        found += 0 if ids is None else len(np.asarray(ids).reshape(-1))
+    return found
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--images", type=int, default=8)
+    ap.add_argument("--workers", type=int, default=0, help="N (default: every core)")
+    ap.add_argument("--folder", type=Path, default=Path(tempfile.gettempdir()) / "find-gcp-bench-20mp")
+    args = ap.parse_args(argv)
+    paths = ensure_flight(args.folder, args.images)
+    n = len(paths)
+    workers = worker_count(args.workers)
+    config = build_config(dictionary=99)
+    threads = cv2.getNumThreads()
+
+    decode_all(paths[:1])  # warm the page cache and the decoder, as a real second pass would be
+    rows = []
+    t = timed(lambda: decode_all(paths))
+    rows.append(("decode to grayscale only (floor, 1 process)", t))
+    markers = {}
+    t = timed(lambda: markers.__setitem__("opencv", plain_opencv(paths)))
+    rows.append((f"plain OpenCV, Find-GCP parameters (1 process, {threads} OpenCV threads)", t))
+    t = timed(lambda: markers.__setitem__("1", find_gcps(paths, config, workers=1).summary.markers_found))
+    rows.append((f"find-gcp, 1 worker ({threads} OpenCV threads)", t))
+    cv2.setNumThreads(1)
+    t = timed(lambda: markers.__setitem__("1x1", find_gcps(paths, config, workers=1).summary.markers_found))
+    rows.append(("find-gcp, 1 worker (1 OpenCV thread)", t))
+    cv2.setNumThreads(threads)
+    t = timed(lambda: markers.__setitem__("N", find_gcps(paths, config, workers=workers).summary.markers_found))
+    rows.append((f"find-gcp, {workers} workers (1 OpenCV thread each)", t))
+
+    print(f"{n} photos {WIDTH}x{HEIGHT}; {platform.processor() or platform.machine()}, "
+          f"{os.cpu_count()} cores, {worker_count(0)} usable; Python {platform.python_version()}, "
+          f"OpenCV {cv2.__version__}, numpy {np.__version__}")
+    for label, seconds in rows:
+        print(f"  {label:<62} {seconds / n:7.3f} s/image")
+    floor = rows[0][1] / n
+    end_1, end_1x1, end_n = rows[2][1] / n, rows[3][1] / n, rows[4][1] / n
+    print(f"  speed-up of {workers} workers: {end_1 / end_n:.2f}x over 1 worker with OpenCV threads, "
+          f"{end_1x1 / end_n:.2f}x over 1 single-threaded worker, {rows[1][1] / n / end_n:.2f}x over plain OpenCV")
+    print(f"  {workers} workers vs the {workers}-process decode floor ({floor / workers:.3f} s/image): "
+          f"{end_n / (floor / workers):.2f}x")
+    print(f"  markers found: plain OpenCV {markers['opencv']}, find-gcp {markers['1']} / {markers['1x1']} / "
+          f"{markers['N']} (must be equal across worker counts)")
+    return 0 if markers["1"] == markers["N"] == markers["1x1"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
