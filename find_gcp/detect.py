@@ -333,12 +333,6 @@ def mean_side(corners: np.ndarray) -> float:
     return float(np.mean(np.linalg.norm(c - np.roll(c, -1, axis=0), axis=1)))
 
 
-def marker_cells(dictionary: str, marker_id: int, border_bits: int = 1) -> np.ndarray:
-    """Expected cell colours of a marker with its black border, (n+2b, n+2b), 1 = white."""
-    inner = dictionaries.marker_bits(dictionary, marker_id)
-    return np.pad(inner, border_bits, constant_values=0)
-
-
 def sample_cells(gray: np.ndarray, corners: np.ndarray, cells: int, margin: float = 0.25) -> np.ndarray:
     """Mean intensity of the middle of each cell of the marker whose outer corners are given.
 
@@ -423,7 +417,7 @@ class Detector:
         corner_list, id_list = _normalise_output(raw_corners, raw_ids)
         found: List[MarkerDetection] = []
         for quad, marker_id in zip(corner_list, id_list):
-            expected = marker_cells(self.config.dictionary, marker_id, self._border_bits)
+            expected = dictionaries.marker_cells(self.config.dictionary, marker_id, self._border_bits)
             found.append(
                 MarkerDetection(
                     image=image,

@@ -152,6 +152,20 @@ def marker_bits(value: Union[str, int], marker_id: int) -> np.ndarray:
     return np.asarray(bits, dtype=np.uint8).reshape(d.markerSize, d.markerSize)
 
 
+@lru_cache(maxsize=4096)
+def marker_cells(value: Union[str, int], marker_id: int, border_bits: int = 1) -> np.ndarray:
+    """A marker as printed: its inner cells inside a black border ``border_bits`` cells wide.
+
+    A read-only (n+2b, n+2b) bool array, True = white, in the marker's own orientation. The one
+    place every module (detector scoring, synthetic scenes, printing, boards) gets cells from.
+    """
+    if border_bits < 1:
+        raise ConfigError(f"a marker border is at least 1 cell wide, got {border_bits}")
+    cells = np.pad(marker_bits(value, marker_id).astype(bool), border_bits, constant_values=False)
+    cells.setflags(write=False)
+    return cells
+
+
 def info(value: Union[str, int]) -> DictionaryInfo:
     name = resolve_name(value)
     d = get_dictionary(name)

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from find_gcp.api import detect_markers
-from find_gcp.detect import Detector, build_config, decode_margin, marker_cells, quad_centre, resolve_duplicates
+from find_gcp.detect import Detector, build_config, decode_margin, quad_centre, resolve_duplicates
+from find_gcp.dictionaries import marker_cells
 from find_gcp.synthetic.camera import Camera
 from find_gcp.synthetic.effects import Effects
 from find_gcp.synthetic.markers import MarkerSpec

@@ -60,3 +60,15 @@ def test_did_you_mean():
 def test_marker_id_out_of_range():
     with pytest.raises(ConfigError, match="0-31"):
         dictionaries.marker_bits(99, 32)
+
+
+@pytest.mark.parametrize("dictionary, marker_id, border", [(99, 0, 1), (99, 31, 1), ("DICT_4X4_100", 42, 1),
+                                                           ("DICT_6X6_250", 249, 2), ("DICT_APRILTAG_36h11", 5, 1)])
+def test_marker_cells_are_what_opencv_draws(dictionary, marker_id, border):
+    # the cells every module prints, renders and scores against must be OpenCV's own drawing
+    d = dictionaries.get_dictionary(dictionary)
+    n = d.markerSize + 2 * border
+    drawn = np.asarray(d.generateImageMarker(marker_id, n, borderBits=border)).reshape(n, n) > 127
+    cells = dictionaries.marker_cells(dictionary, marker_id, border)
+    assert cells.dtype == bool and not cells.flags.writeable
+    assert np.array_equal(cells, drawn)

@@ -59,7 +59,7 @@ class MarkerArt:
     @property
     def cells(self) -> np.ndarray:
         """Cell grid with its one-cell black border, (n+2, n+2), 1 = white."""
-        return np.pad(dictionaries.marker_bits(self.dictionary, self.marker_id), 1, constant_values=0)
+        return dictionaries.marker_cells(self.dictionary, self.marker_id).astype(np.uint8)
 
     @property
     def cell_mm(self) -> float:

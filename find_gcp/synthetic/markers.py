@@ -11,13 +11,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Sequence, Tuple
 
 import cv2
 import numpy as np
 
-from find_gcp.dictionaries import DICT_3X3_32, get_dictionary  # noqa: F401  (re-exported)
+from find_gcp.dictionaries import DICT_3X3_32, get_dictionary, marker_cells  # noqa: F401  (re-exported)
 
 
 def _dictionary(name) -> "cv2.aruco.Dictionary":
@@ -27,21 +26,6 @@ def _dictionary(name) -> "cv2.aruco.Dictionary":
     the synthetic markers are exactly the ones the detector reads.
     """
     return get_dictionary(name)
-
-
-@lru_cache(maxsize=None)
-def marker_cells(dictionary: str, marker_id: int, border_bits: int = 1) -> np.ndarray:
-    """The marker's cell grid, border included, as a read-only bool array (True = white)."""
-    d = _dictionary(dictionary)
-    n_markers = np.asarray(d.bytesList).shape[0]
-    if not 0 <= marker_id < n_markers:
-        raise ValueError(f"marker id {marker_id} is not in {dictionary} (ids 0..{n_markers - 1})")
-    n = int(d.markerSize) + 2 * border_bits
-    # One pixel per cell: the image *is* the bit grid.
-    img = np.asarray(d.generateImageMarker(int(marker_id), n, borderBits=border_bits)).reshape(n, n)
-    cells = img > 127
-    cells.setflags(write=False)
-    return cells
 
 
 @dataclass(frozen=True)
