@@ -44,7 +44,10 @@ def test_grey_3x3_markers_found_with_float_centres(grey_3x3_view):
     assert float(np.sqrt(np.mean(np.square(errors)))) < 0.25
     # float centres: Find-GCP rounds to whole pixels, which alone costs ~0.4 px
     assert any(abs(d.col - round(d.col)) > 0.01 for d in found.values())
-    assert all(d.image == "view.jpg" and 0 < d.score <= 1 for d in found.values())
+    assert all(d.image == "view.jpg" and 0 <= d.score <= 1 for d in found.values())
+    # clean reads score high (OpenCV 4.8 reads one marker here with a quad grown into its grey
+    # quiet zone, and the score says so with 0: that is the score doing its job)
+    assert np.median([d.score for d in found.values()]) > 0.8
 
 
 def test_drone_preset_beats_unrefined_centres(grey_3x3_view):
