@@ -89,8 +89,12 @@ def _work(path: str) -> ImageResult:
 def _mp_context():
     # fork after threads (tqdm's monitor, OpenCV's pool) can deadlock a child; forkserver forks
     # from a clean single-threaded server, spawn is the portable fallback (Windows, macOS)
-    method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
-    return multiprocessing.get_context(method)
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        ctx = multiprocessing.get_context("forkserver")
+        # the server imports OpenCV and numpy once; every worker forked from it starts warm
+        ctx.set_forkserver_preload(["find_gcp.pipeline"])
+        return ctx
+    return multiprocessing.get_context("spawn")
 
 
 def worker_count(workers: Optional[int]) -> int:

@@ -164,7 +164,8 @@ def test_kill_9_at_random_moments_then_resume_gives_identical_outputs(flight, re
             proc.send_signal(signal.SIGKILL)
             proc.wait()
             kills += 1
-            assert not (tmp_path / "out" / "gcp_list.txt").exists(), "no output before the run is complete"
+            if cache_lines(tmp_path) < 10:
+                assert not (tmp_path / "out" / "gcp_list.txt").exists(), "no output before every photo is done"
             continue
         assert proc.returncode == 0, proc.stderr.read().decode()
         break
