@@ -32,7 +32,7 @@ import numpy as np
 
 from find_gcp.detect import build_config
 from find_gcp.images import read_gray
-from find_gcp.pipeline import find_gcps, worker_count
+from find_gcp.pipeline import find_gcps, process_images, worker_count
 from find_gcp.synthetic.flight import make_flight
 
 WIDTH, HEIGHT = 5472, 3648
@@ -79,35 +79,41 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--images", type=int, default=8)
     ap.add_argument("--workers", type=int, default=0, help="N (default: every core)")
+    ap.add_argument("--repeat", type=int, default=4,
+                    help="process the photos this many times per measurement, so a few rendered photos give a "
+                         "run long enough that the pool's start-up (~0.3 s) weighs as little as in a real survey")
     ap.add_argument("--folder", type=Path, default=Path(tempfile.gettempdir()) / "find-gcp-bench-20mp")
     args = ap.parse_args(argv)
-    paths = ensure_flight(args.folder, args.images)
+    paths = ensure_flight(args.folder, args.images) * args.repeat
     n = len(paths)
     workers = worker_count(args.workers)
     config = build_config(dictionary=99)
     threads = cv2.getNumThreads()
 
     decode_all(paths[:1])  # warm the page cache and the decoder, as a real second pass would be
-    rows = []
-    t = timed(lambda: decode_all(paths))
-    rows.append(("decode to grayscale only (floor, 1 process)", t))
-    markers = {}
+
+    def detect(w: int) -> int:
+        # process_images takes the list as is (find_gcps would walk each photo once)
+        return sum(len(r.detections) for r in process_images(paths, config, workers=w)[0])
+
+    rows, markers = [], {}
+    rows.append(("decode to grayscale only (floor, 1 process)", timed(lambda: decode_all(paths))))
     t = timed(lambda: markers.__setitem__("opencv", plain_opencv(paths)))
     rows.append((f"plain OpenCV, Find-GCP parameters (1 process, {threads} OpenCV threads)", t))
-    t = timed(lambda: markers.__setitem__("1", find_gcps(paths, config, workers=1).summary.markers_found))
-    rows.append((f"find-gcp, 1 worker ({threads} OpenCV threads)", t))
+    rows.append((f"find-gcp, 1 worker ({threads} OpenCV threads)", timed(lambda: markers.__setitem__("1", detect(1)))))
     cv2.setNumThreads(1)
-    t = timed(lambda: markers.__setitem__("1x1", find_gcps(paths, config, workers=1).summary.markers_found))
-    rows.append(("find-gcp, 1 worker (1 OpenCV thread)", t))
+    rows.append(("find-gcp, 1 worker (1 OpenCV thread)", timed(lambda: markers.__setitem__("1x1", detect(1)))))
     cv2.setNumThreads(threads)
-    t = timed(lambda: markers.__setitem__("N", find_gcps(paths, config, workers=workers).summary.markers_found))
-    rows.append((f"find-gcp, {workers} workers (1 OpenCV thread each)", t))
+    t = timed(lambda: markers.__setitem__("N", detect(workers)))
+    rows.append((f"find-gcp, {workers} workers (1 OpenCV thread each, pool start-up included)", t))
+    t = timed(lambda: find_gcps(paths[: n // args.repeat], config, workers=workers))
+    rows.append((f"find_gcps end to end, {workers} workers, photos once (incl. assembly)", t * args.repeat))
 
-    print(f"{n} photos {WIDTH}x{HEIGHT}; {platform.processor() or platform.machine()}, "
+    print(f"{n // args.repeat} photos {WIDTH}x{HEIGHT}, each processed x{args.repeat} per row; {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, {worker_count(0)} usable; Python {platform.python_version()}, "
           f"OpenCV {cv2.__version__}, numpy {np.__version__}")
     for label, seconds in rows:
-        print(f"  {label:<62} {seconds / n:7.3f} s/image")
+        print(f"  {label:<72} {seconds / n:7.3f} s/image")
     floor = rows[0][1] / n
     end_1, end_1x1, end_n = rows[2][1] / n, rows[3][1] / n, rows[4][1] / n
     print(f"  speed-up of {workers} workers: {end_1 / end_n:.2f}x over 1 worker with OpenCV threads, "
