@@ -107,7 +107,7 @@ def test_broken_files_are_reported_and_skipped(flight, capsys, tmp_path):
 def test_odm_needs_coordinates_and_crs(flight, capsys, tmp_path):
     root, _ = flight
     code, out, err = run(capsys, "detect", root / "flight", "-t", "ODM")
-    assert code == 1 and "-i/--input" in err and out == ""
+    assert code == 1 and "ODM output needs the GCP coordinates" in err and "-i" in err and out == ""
     code, out, err = run(capsys, "detect", root / "flight", "-t", "ODM", "-i", root / "gcp.txt")
     assert code == 1 and "--epsg" in err and out == ""
 

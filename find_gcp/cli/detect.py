@@ -19,7 +19,6 @@ from ..detect import CORNER_REFINEMENT, DEFAULT_PRESET, PRESETS, build_config, e
 from ..config import CoordinatesSpec, Job, OutputSpec, load_job
 from ..errors import ConfigError
 from ..formats import format_names, gcp_warnings, get_format, write_gcp_file
-from ..types import RunResult
 from .run import add_job_flags, common_overrides, execute
 
 logger = logging.getLogger("find_gcp.cli")
@@ -145,20 +144,6 @@ def _list(args: argparse.Namespace) -> int:
     return 0
 
 
-def _read_points(args: argparse.Namespace):
-    if not args.input:
-        if args.epsg is not None or args.crs is not None:
-            logger.warning("--epsg/--crs given without a coordinate file (-i); they have no effect")
-        return None
-    from ..coordinates import read_control_points
-
-    if args.epsg is not None and args.crs is not None:
-        raise ConfigError("give the CRS once: --epsg or --crs, not both")
-    crs = args.epsg if args.epsg is not None else args.crs
-    return read_control_points(args.input, separator=args.separator, crs=crs, columns=args.columns,
-                               axis_order="lonlat" if args.lonlat else "auto")
-
-
 def run(args: argparse.Namespace) -> int:
     if args.list:
         return _list(args)
@@ -174,10 +159,6 @@ def run(args: argparse.Namespace) -> int:
                           overrides=detector_overrides(args))
     coordinates = _coordinates(args)
     fmt = get_format(args.type or "plain")
-    # Refuse before reading 2,000 photos, not after (with the messages that name the flags).
-    from ..formats import check_requirements
-
-    check_requirements(_empty_result(_read_points(args) if coordinates else None), fmt)
     job = Job(inputs=tuple(args.names), detector=config, outputs=(OutputSpec(fmt.name, args.output),),
               coordinates=coordinates, recursive=args.recursive is not False, limit=args.limit,
               workers=args.workers if args.workers is not None else 0,
@@ -220,9 +201,3 @@ def _job_from_config(args: argparse.Namespace) -> Job:
         fmt = get_format(args.type or "plain")
         overrides["outputs"] = [OutputSpec(fmt.name, os.path.abspath(args.output) if args.output else None)]
     return load_job(args.config, overrides)
-
-
-def _empty_result(points) -> RunResult:
-    from ..types import RunSummary
-
-    return RunResult(images=(), measurements=(), problems=(), summary=RunSummary(), control_points=points)
