@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import logging
 import re
+from typing import Iterable, Iterator, Tuple
+
+from ..types import GcpMeasurement, image_name
 
 _WHITESPACE = re.compile(r"\s")
 
@@ -31,3 +34,23 @@ def one_token(label: str, logger: logging.Logger, warned: set) -> str:
         warned.add(label)
         logger.warning("GCP label %r contains whitespace; written as %r", label, safe)
     return safe
+
+
+def nameable(
+    measurements: Iterable[GcpMeasurement], logger: logging.Logger, consequence: str
+) -> Iterator[Tuple[GcpMeasurement, str]]:
+    """(measurement, image name) for each measurement whose image name has no whitespace.
+
+    Whitespace-separated readers split such a name into several fields, so its lines are left
+    out; each such image is warned about once, as ``"<path>: image name contains whitespace"``
+    followed by ``consequence`` (which says what that reader does about it).
+    """
+    skipped: set = set()
+    for m in measurements:
+        name = image_name(m.image)
+        if has_whitespace(name):
+            if name not in skipped:
+                skipped.add(name)
+                logger.warning("%s: image name contains whitespace%s", m.image, consequence)
+            continue
+        yield m, name

@@ -19,10 +19,10 @@ from __future__ import annotations
 
 import logging
 import math
-from typing import Dict, TextIO
+from typing import Dict, Iterable, Iterator, TextIO
 
-from ..types import ControlPoint, MarkerDetection, RunResult, image_name
-from ._text import has_whitespace, px
+from ..types import ControlPoint, GcpMeasurement, MarkerDetection, RunResult
+from ._text import nameable, px
 from .output import require
 from .registry import register
 
@@ -40,8 +40,20 @@ def marker_size(detection: MarkerDetection) -> float:
     return 0.5 * max(sides, 0.707 * diagonals)
 
 
-def _importable_id(marker_id: int) -> bool:
-    return 0 <= marker_id <= MAX_MESHROOM_ID
+def importable(
+    measurements: Iterable[GcpMeasurement], consequence: str
+) -> Iterator[GcpMeasurement]:
+    """The measurements whose marker id Meshroom can store (0-127); each other id is warned
+    about once, followed by ``consequence``."""
+    skipped: set = set()
+    for m in measurements:
+        marker_id = m.detection.marker_id
+        if 0 <= marker_id <= MAX_MESHROOM_ID:
+            yield m
+        elif marker_id not in skipped:
+            skipped.add(marker_id)
+            logger.warning("marker id %d (GCP %s) is outside 0-%d, %s",
+                           marker_id, m.point.label, MAX_MESHROOM_ID, consequence)
 
 
 @register(
@@ -52,29 +64,11 @@ def _importable_id(marker_id: int) -> bool:
 )
 def write_meshroom(result: RunResult, out: TextIO) -> None:
     require(result, "Meshroom")
-    skipped_images: set = set()
-    skipped_ids: set = set()
-    for m in result.measurements:
-        name = image_name(m.image)
-        marker_id = m.detection.marker_id
-        if not _importable_id(marker_id):
-            if marker_id not in skipped_ids:
-                skipped_ids.add(marker_id)
-                logger.warning(
-                    "marker id %d (GCP %s) is outside 0-%d, which Meshroom's ImportMarkerFeatures"
-                    " cannot store; left out of the Meshroom file",
-                    marker_id, m.point.label, MAX_MESHROOM_ID,
-                )
-            continue
-        if has_whitespace(name):
-            if name not in skipped_images:
-                skipped_images.add(name)
-                logger.warning(
-                    "%s: image name contains whitespace, which Meshroom's space-delimited reader"
-                    " cannot read; left out of the Meshroom file", m.image,
-                )
-            continue
-        out.write(f"{px(m.col)} {px(m.row)} {name} {marker_id} {marker_size(m.detection):.4f}\n")
+    storable = importable(result.measurements, "which Meshroom's ImportMarkerFeatures cannot store;"
+                                               " left out of the Meshroom file")
+    for m, name in nameable(storable, logger, ", which Meshroom's space-delimited reader cannot read;"
+                                              " left out of the Meshroom file"):
+        out.write(f"{px(m.col)} {px(m.row)} {name} {m.detection.marker_id} {marker_size(m.detection):.4f}\n")
 
 
 @register(
@@ -86,18 +80,9 @@ def write_meshroom(result: RunResult, out: TextIO) -> None:
 def write_meshroom_coords(result: RunResult, out: TextIO) -> None:
     require(result, "Meshroom-coords")
     points: Dict[int, ControlPoint] = {}
-    skipped_ids: set = set()
-    for m in result.measurements:
-        marker_id = m.detection.marker_id
-        if _importable_id(marker_id):
-            points.setdefault(marker_id, m.point)
-        elif marker_id not in skipped_ids:
-            # a coordinate line for a marker Meshroom can never have imported is only noise
-            skipped_ids.add(marker_id)
-            logger.warning(
-                "marker id %d (GCP %s) is outside 0-%d, which Meshroom cannot import; left out of"
-                " the Meshroom coordinates", marker_id, m.point.label, MAX_MESHROOM_ID,
-            )
+    # a coordinate line for a marker Meshroom can never have imported is only noise
+    for m in importable(result.measurements, "which Meshroom cannot import; left out of the Meshroom coordinates"):
+        points.setdefault(m.detection.marker_id, m.point)
     for marker_id in sorted(points):
         text = points[marker_id].text
         out.write(f"{marker_id};{text.x};{text.y};{text.z}\n")

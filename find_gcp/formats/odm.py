@@ -16,8 +16,8 @@ from __future__ import annotations
 import logging
 from typing import TextIO
 
-from ..types import RunResult, image_name
-from ._text import has_whitespace, one_token, px
+from ..types import RunResult
+from ._text import nameable, one_token, px
 from .output import require
 from .registry import register
 
@@ -39,18 +39,8 @@ def write_odm(result: RunResult, out: TextIO) -> None:
     require(result, "ODM")
     out.write(odm_crs_header(result.control_points.crs) + "\n")
     warned_labels: set = set()
-    skipped_images: set = set()
-    for m in result.measurements:
-        name = image_name(m.image)
-        if has_whitespace(name):
-            if name not in skipped_images:
-                skipped_images.add(name)
-                logger.warning(
-                    "%s: image name contains whitespace, which ODM cannot read; its GCP lines"
-                    " are left out of the ODM file (rename the image to include them)",
-                    m.image,
-                )
-            continue
+    for m, name in nameable(result.measurements, logger, ", which ODM cannot read; its GCP lines"
+                            " are left out of the ODM file (rename the image to include them)"):
         text = m.point.text
         label = one_token(m.point.label, logger, warned_labels)
         out.write(f"{text.x} {text.y} {text.z} {px(m.col)} {px(m.row)} {name} {label}\n")

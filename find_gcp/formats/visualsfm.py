@@ -12,8 +12,8 @@ from __future__ import annotations
 import logging
 from typing import TextIO
 
-from ..types import RunResult, image_name
-from ._text import has_whitespace, one_token, px
+from ..types import RunResult
+from ._text import nameable, one_token, px
 from .output import require
 from .registry import register
 
@@ -29,14 +29,7 @@ logger = logging.getLogger(__name__)
 def write_visualsfm(result: RunResult, out: TextIO) -> None:
     require(result, "VisualSfM")
     warned_labels: set = set()
-    skipped_images: set = set()
-    for m in result.measurements:
-        name = image_name(m.image)
-        if has_whitespace(name):
-            if name not in skipped_images:
-                skipped_images.add(name)
-                logger.warning("%s: image name contains whitespace; left out of the VisualSfM file", m.image)
-            continue
+    for m, name in nameable(result.measurements, logger, "; left out of the VisualSfM file"):
         text = m.point.text
         label = one_token(m.point.label, logger, warned_labels)
         out.write(f"{name} {px(m.col)} {px(m.row)} {text.x} {text.y} {text.z} {label}\n")
