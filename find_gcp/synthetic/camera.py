@@ -211,6 +211,12 @@ class Camera:
         Rays parallel to the plane or meeting it behind the camera give NaN.
         """
         xn, yn = self.normalized_coordinates(cols, rows)
+        return self.normalized_to_plane(xn, yn, z)
+
+    def normalized_to_plane(self, xn, yn, z: float = 0.0) -> Tuple[np.ndarray, np.ndarray]:
+        """World (x, y) where the rays of normalized (undistorted) image coordinates meet the
+        plane at height ``z``; NaN where they miss it. Split from :meth:`pixels_to_plane` so a
+        caller rendering many poses of one lens can compute ``normalized_coordinates`` once."""
         R = self.R_array
         C = self.centre
         # Ray direction in the world: R.T @ (xn, yn, 1), written out to avoid an (N, 3) temporary.

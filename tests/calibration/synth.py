@@ -99,8 +99,8 @@ class SharedRays:
     the intrinsics, so it is computed once per tile and reused for every pose of the same
     lens (the renderer asks for the same sub-sample tiles in the same order each time).
 
-    An adapter kept in the tests because ``find_gcp.synthetic`` belongs to another engineer; the
-    maths below is the Camera's own ray/plane intersection.
+    The ray/plane intersection is the Camera's own (``Camera.normalized_to_plane``); only the
+    cache lives here.
     """
 
     def __init__(self) -> None:
@@ -119,14 +119,7 @@ class SharedRays:
                 if key not in cache:
                     cache[key] = camera.normalized_coordinates(cols, rows)
                 xn, yn = cache[key]
-                R, C = camera.R_array, camera.centre
-                dx = R[0, 0] * xn + R[1, 0] * yn + R[2, 0]
-                dy = R[0, 1] * xn + R[1, 1] * yn + R[2, 1]
-                dz = R[0, 2] * xn + R[1, 2] * yn + R[2, 2]
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    s = (z - C[2]) / dz
-                s = np.where(s > 0, s, np.nan)
-                return C[0] + s * dx, C[1] + s * dy
+                return camera.normalized_to_plane(xn, yn, z)
 
         return _View()
 
