@@ -227,21 +227,27 @@ def find_gcps(
     discovery = discover_images(paths, recursive=recursive)
     for problem in discovery.problems:
         logger.warning("%s", problem)
-    cache = _open_cache(cache_path, config, rebuild)
-    try:
-        results, _ = process_images(discovery.images, config, workers=workers, cache=cache, progress=progress)
-    finally:
-        if cache is not None:
-            cache.close()
+    results, _ = _process_cached(discovery.images, config, workers=workers, cache_path=cache_path,
+                                 rebuild=rebuild, progress=progress, compact=False)
     return assemble_result(results, config, control_points, discovery.problems, limit=limit, started=started)
 
 
-def _open_cache(path: Optional[PathLike], config: DetectorConfig, rebuild: bool):
-    if path is None:
-        return None
+def _process_cached(images, config: DetectorConfig, *, workers, cache_path: Optional[PathLike], rebuild: bool,
+                    progress: Optional[Progress], compact: bool):
+    """``process_images`` through the resume cache at ``cache_path`` (None: no cache); with
+    ``compact``, a complete pass rewrites the cache with only this run's entries."""
+    if cache_path is None:
+        return process_images(images, config, workers=workers, cache=None, progress=progress)
     from .cache import ResultCache
 
-    return ResultCache(os.fspath(path), config, rebuild=rebuild)
+    cache = ResultCache(os.fspath(cache_path), config, rebuild=rebuild)
+    try:
+        outcome = process_images(images, config, workers=workers, cache=cache, progress=progress)
+        if compact:
+            cache.compact()
+    finally:
+        cache.close()
+    return outcome
 
 
 def size_problems(results: Sequence[ImageResult]) -> List[Problem]:
@@ -375,14 +381,8 @@ def run(job, progress: Optional[Progress] = None, *, stdout=None) -> JobResult:
         where = ", ".join(job.inputs)
         raise ConfigError(f"no photos found in {where} (looked for .jpg .jpeg .png .tif .tiff"
                           + (", after include/exclude" if job.include or job.exclude else "") + ")")
-    cache = _open_cache(job.cache_path, job.detector, job.rebuild)
-    try:
-        results, stats = process_images(images, job.detector, workers=job.workers, cache=cache, progress=progress)
-        if cache is not None:
-            cache.compact()
-    finally:
-        if cache is not None:
-            cache.close()
+    results, stats = _process_cached(images, job.detector, workers=job.workers, cache_path=job.cache_path,
+                                     rebuild=job.rebuild, progress=progress, compact=True)
     # no timing in the RunResult: the JSON output embeds its summary, and outputs must be byte
     # identical run after run (resumed or not, any worker count); the time is in summary.json
     result = assemble_result(results, job.detector, points, input_problems, limit=job.limit)
