@@ -35,7 +35,7 @@ from .types import ImageResult, MarkerDetection, Problem
 logger = logging.getLogger(__name__)
 
 #: bump when the line layout or the meaning of a cached result changes
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]
@@ -53,7 +53,8 @@ def settings_key(config: DetectorConfig) -> str:
 def result_to_json(r: ImageResult) -> Dict[str, Any]:
     return {
         "path": r.path, "width": r.width, "height": r.height,
-        "detections": [[d.image, d.marker_id, [list(c) for c in d.corners], list(d.centre), d.side_px, d.score]
+        "detections": [[d.image, d.marker_id, [list(c) for c in d.corners], list(d.centre), d.side_px, d.score,
+                        d.decode_margin, d.fit_residual, d.contrast]
                        for d in r.detections],
         "problems": [[p.source, p.message, p.kind] for p in r.problems],
     }
@@ -64,8 +65,9 @@ def result_from_json(data: Dict[str, Any]) -> ImageResult:
         path=data["path"], width=data["width"], height=data["height"],
         detections=tuple(
             MarkerDetection(image=image, marker_id=marker_id, corners=tuple(tuple(c) for c in corners),
-                            centre=tuple(centre), side_px=side, score=score)
-            for image, marker_id, corners, centre, side, score in data["detections"]),
+                            centre=tuple(centre), side_px=side, score=score, decode_margin=margin,
+                            fit_residual=residual, contrast=contrast)
+            for image, marker_id, corners, centre, side, score, margin, residual, contrast in data["detections"]),
         problems=tuple(Problem(source, message, kind) for source, message, kind in data["problems"]),
     )
 

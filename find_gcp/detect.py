@@ -29,6 +29,7 @@ import numpy as np
 
 from . import dictionaries
 from .errors import ConfigError
+from .refine import align_marker
 from .types import ImageResult, MarkerDetection, Problem
 
 logger = logging.getLogger(__name__)
@@ -93,9 +94,20 @@ class DetectorConfig:
     #: OpenCV >= 4.10 only
     valid_bit_id_threshold: Optional[float] = None
 
+    # find-gcp's own stages (not OpenCV parameters; None = off, as in plain OpenCV)
+    #: align each decoded marker's ideal template to the photo for sub-pixel corners and
+    #: centre (``find_gcp.refine``); replaces OpenCV's corner refinement
+    align_template: Optional[bool] = None
+    #: smallest decode margin (``decode_margin``) a read must clear to be reported, 0..1;
+    #: reads below it are dropped as possible misreads
+    min_decode_margin: Optional[float] = None
+    #: look again, locally, at quads OpenCV could not decode and at small dark blobs it did
+    #: not see as quads (``find_gcp.second_look``)
+    second_look: Optional[bool] = None
+
     def __post_init__(self) -> None:
         object.__setattr__(self, "dictionary", dictionaries.resolve_name(self.dictionary))
-        for f in aruco_fields():
+        for f in setting_fields():
             value = getattr(self, f.name)
             if value is not None:
                 object.__setattr__(self, f.name, _coerce(f.name, value, "DetectorConfig"))
@@ -109,15 +121,26 @@ class DetectorConfig:
         """The ArUco settings that are set (not None), by OpenCV name."""
         return {opencv_name(f.name): getattr(self, f.name) for f in aruco_fields() if getattr(self, f.name) is not None}
 
+    def own_values(self) -> Dict[str, Any]:
+        """find-gcp's own settings that are set, by their camelCase file name."""
+        return {opencv_name(n): getattr(self, n) for n in OWN_SETTINGS if getattr(self, n) is not None}
+
     def to_dict(self) -> Dict[str, Any]:
         """Plain data for summaries, caches and provenance."""
-        return {"dictionary": self.dictionary, "preset": self.preset, **self.aruco_values()}
+        return {"dictionary": self.dictionary, "preset": self.preset, **self.aruco_values(), **self.own_values()}
 
 
 _NON_ARUCO = ("dictionary", "preset")
+#: find-gcp's own settings: validated and layered like the ArUco ones, never given to OpenCV
+OWN_SETTINGS = ("align_template", "min_decode_margin", "second_look")
 
 
 def aruco_fields() -> Tuple[dataclasses.Field, ...]:
+    return tuple(f for f in fields(DetectorConfig) if f.name not in _NON_ARUCO and f.name not in OWN_SETTINGS)
+
+
+def setting_fields() -> Tuple[dataclasses.Field, ...]:
+    """Every layered setting: the ArUco ones and find-gcp's own."""
     return tuple(f for f in fields(DetectorConfig) if f.name not in _NON_ARUCO)
 
 
@@ -155,6 +178,8 @@ def _coerce(name: str, value: Any, source: str) -> Any:
         raise ConfigError(f"{label}: expected true or false, got {value!r}")
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ConfigError(f"{label}: expected a number, got {value!r}")
+    if name == "min_decode_margin" and not 0 <= float(value) <= 1:
+        raise ConfigError(f"{label}: expected a margin between 0 and 1, got {value!r}")
     if kind is int:
         if float(value) != int(value):
             raise ConfigError(f"{label}: expected a whole number, got {value!r}")
@@ -210,8 +235,15 @@ PRESETS: Dict[str, Dict[str, Any]] = {
         "min_marker_perimeter_rate": 0.01,
         # sun burns white cells and blurs their edges into black ones: read only each cell's middle
         "perspective_remove_ignored_margin_per_cell": 0.33,
-        # sub-pixel corners; the centre is then the projective centre of the refined quad
-        "corner_refinement_method": CORNER_REFINEMENT["subpix"],
+        # sub-pixel geometry by aligning each decoded marker's template (find_gcp.refine): 0.01-0.06
+        # px centre error where OpenCV's subpix leaves 0.1-0.3 px, and 0.5 px when a white
+        # 1-cell quiet zone puts a second corner inside its window. So OpenCV's own corner
+        # refinement stays off (its default); the two settings below apply only when a user
+        # switches it back on.
+        "align_template": True,
+        # markers OpenCV misses (small on bright ground, grey quiet zone merged with soil) or
+        # cannot decode (burnt border, shadow edge) get a second look (find_gcp.second_look)
+        "second_look": True,
         # small markers have cells of 3-6 px: a larger window would reach across a cell and pull
         # the corner towards the next edge
         "corner_refinement_win_size": 3,
@@ -352,30 +384,57 @@ def sample_cells(gray: np.ndarray, corners: np.ndarray, cells: int, margin: floa
     return vals.reshape(cells, 3, cells, 3).mean(axis=(1, 3))
 
 
-def decode_margin(gray: np.ndarray, corners: np.ndarray, expected: np.ndarray) -> float:
-    """The detection score: how clearly every cell sits on its side of the black/white threshold.
+def cell_levels(gray: np.ndarray, corners: np.ndarray, expected: np.ndarray) -> Tuple[float, float]:
+    """(decode margin, contrast) of a marker read: see :func:`decode_margin`.
 
-    With ``b`` and ``w`` the median intensities of the cells that should be black and white, and
-    the threshold halfway between, each cell's margin is its distance from the threshold on the
-    correct side, in units of half the contrast. The score is the smallest margin over all
-    cells, clipped to [0, 1]: 1 means every cell is at its level, 0 that at least one cell is on
-    (or past) the threshold — a read that one more misread cell could turn into another id.
-    A marker with no white cell (possible in small dictionaries) is scored against its quiet
-    zone's contrast being unknown: 0.
+    With ``b`` and ``w`` the median intensities of the cells that should be black and white,
+    and the threshold halfway between, each cell's margin is its distance from the threshold
+    on the correct side, in units of half the contrast ``w - b``. The decode margin is the
+    smallest over all cells, clipped to [0, 1]. A pattern with no white cell (possible in small
+    dictionaries) has no measurable contrast: (0, 0).
     """
     cells = expected.shape[0]
     values = sample_cells(gray, corners, cells)
     white = expected.astype(bool)
     if not white.any() or white.all():
-        return 0.0
+        return 0.0, 0.0
     b = float(np.median(values[~white]))
     w = float(np.median(values[white]))
     half = (w - b) / 2
     if half <= 1.0:
-        return 0.0
+        return 0.0, max(0.0, w - b)
     thr = (w + b) / 2
     margins = np.where(white, values - thr, thr - values) / half
-    return float(np.clip(margins.min(), 0.0, 1.0))
+    return float(np.clip(margins.min(), 0.0, 1.0)), w - b
+
+
+def decode_margin(gray: np.ndarray, corners: np.ndarray, expected: np.ndarray) -> float:
+    """How clearly every cell sits on its side of the black/white threshold, 0..1.
+
+    1 means every cell is at its level, 0 that at least one cell is on (or past) the
+    threshold: a read that one more misread cell could turn into another id. In the 3x3
+    dictionary most ids are one cell apart, so this is the guard against false ids
+    (``DetectorConfig.min_decode_margin``).
+    """
+    return cell_levels(gray, corners, expected)[0]
+
+
+#: contrast (grey levels) at and above which contrast does not lower the quality score
+FULL_CONTRAST = 40.0
+
+
+def quality(margin: float, contrast: float, fit_residual: Optional[float]) -> float:
+    """The detection score: the weakest of three signs, each on 0..1.
+
+    - the decode margin (:func:`decode_margin`);
+    - the template fit, ``1 - 2 * fit_residual`` (a residual of half the contrast is no fit);
+    - the contrast, ``contrast / FULL_CONTRAST``: a marker in deep shadow reads, but its cells
+      are only a few noise levels apart.
+    """
+    signs = [margin, contrast / FULL_CONTRAST]
+    if fit_residual is not None:
+        signs.append(1.0 - 2.0 * fit_residual)
+    return float(np.clip(min(signs), 0.0, 1.0))
 
 
 # --------------------------------------------------------------------------------------------
@@ -407,30 +466,64 @@ class Detector:
         self._params = to_opencv_parameters(self.config)
         self._detector = cv2.aruco.ArucoDetector(self._dictionary, self._params)
         self._border_bits = int(self._params.markerBorderBits)
+        self._extra_detector = None
+        if self.config.second_look:
+            from .second_look import extra_parameters
+
+            self._extra_detector = cv2.aruco.ArucoDetector(self._dictionary, extra_parameters(self._params))
 
     def detect(self, gray: np.ndarray, image: str = "") -> ImageResult:
         """Detect markers in an 8-bit grayscale array; ``image`` names it in results."""
         gray = np.ascontiguousarray(gray)
         if gray.ndim != 2 or gray.dtype != np.uint8:
             raise ValueError(f"expected an 8-bit grayscale image, got shape {gray.shape} dtype {gray.dtype}")
-        raw_corners, raw_ids, _rejected = self._detector.detectMarkers(gray)
+        raw_corners, raw_ids, rejected = self._detector.detectMarkers(gray)
         corner_list, id_list = _normalise_output(raw_corners, raw_ids)
-        found: List[MarkerDetection] = []
-        for quad, marker_id in zip(corner_list, id_list):
-            expected = dictionaries.marker_cells(self.config.dictionary, marker_id, self._border_bits)
-            found.append(
-                MarkerDetection(
-                    image=image,
-                    marker_id=marker_id,
-                    corners=tuple((float(c), float(r)) for c, r in quad),  # type: ignore[arg-type]
-                    centre=quad_centre(quad),
-                    side_px=mean_side(quad),
-                    score=decode_margin(gray, quad, expected),
-                )
-            )
+        reads = list(zip(corner_list, id_list))
+        if self.config.second_look:
+            from .second_look import look_again
+
+            reads += look_again(gray, self, corner_list, _normalise_rejected(rejected))
+        found = [d for d in (self.measure(gray, quad, marker_id, image) for quad, marker_id in reads) if d is not None]
         detections, problems = resolve_duplicates(found, image)
         height, width = gray.shape
         return ImageResult(path=image, width=width, height=height, detections=detections, problems=problems)
+
+    def expected_cells(self, marker_id: int) -> np.ndarray:
+        return dictionaries.marker_cells(self.config.dictionary, marker_id, self._border_bits)
+
+    def measure(self, gray: np.ndarray, quad: np.ndarray, marker_id: int, image: str = "") -> Optional[MarkerDetection]:
+        """Refine (if configured) and score one read; None when it fails the decode margin."""
+        expected = self.expected_cells(marker_id)
+        fit_residual = None
+        if self.config.align_template:
+            alignment = align_marker(gray, quad, expected)
+            quad = alignment.corners
+            if alignment.refined:
+                fit_residual = alignment.residual
+        margin, contrast = cell_levels(gray, quad, expected)
+        minimum = self.config.min_decode_margin or 0.0
+        if minimum > 0 and margin < minimum:
+            logger.debug("%s: marker %d at (%.1f, %.1f) dropped: decode margin %.2f < %.2f", image or "image",
+                         marker_id, *quad_centre(quad), margin, minimum)
+            return None
+        return MarkerDetection(
+            image=image,
+            marker_id=marker_id,
+            corners=tuple((float(c), float(r)) for c, r in quad),  # type: ignore[arg-type]
+            centre=quad_centre(quad),
+            side_px=mean_side(quad),
+            score=quality(margin, contrast, fit_residual),
+            decode_margin=margin,
+            fit_residual=fit_residual,
+            contrast=contrast,
+        )
+
+
+def _normalise_rejected(rejected: Any) -> List[np.ndarray]:
+    if rejected is None:
+        return []
+    return [np.asarray(c, dtype=np.float64).reshape(4, 2) for c in rejected]
 
 
 def _rank(d: MarkerDetection) -> Tuple[float, float]:

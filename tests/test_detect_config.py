@@ -28,7 +28,21 @@ def test_drone_preset_encodes_the_field_lessons():
     params = to_opencv_parameters(config)
     assert params.minMarkerPerimeterRate == pytest.approx(0.01)
     assert params.perspectiveRemoveIgnoredMarginPerCell == pytest.approx(0.33)
-    assert params.cornerRefinementMethod == cv2.aruco.CORNER_REFINE_SUBPIX
+    # sub-pixel geometry comes from aligning the marker template, not from OpenCV's corners
+    assert config.align_template is True
+    assert params.cornerRefinementMethod == cv2.aruco.CORNER_REFINE_NONE
+
+
+def test_own_settings_are_layered_but_never_given_to_opencv():
+    config = build_config(preset="opencv", overrides={"minDecodeMargin": 0.3, "align_template": True})
+    assert config.min_decode_margin == pytest.approx(0.3)
+    assert config.align_template is True
+    assert "minDecodeMargin" not in config.aruco_values()
+    assert config.to_dict()["minDecodeMargin"] == pytest.approx(0.3)
+    params = to_opencv_parameters(config)
+    assert not hasattr(params, "minDecodeMargin") and not hasattr(params, "alignTemplate")
+    with pytest.raises(ConfigError, match="between 0 and 1"):
+        build_config(overrides={"minDecodeMargin": 1.5})
 
 
 def test_opencv_preset_is_opencv_defaults():

@@ -15,7 +15,9 @@ import sys
 from typing import Any, Dict, List, Optional
 
 from .. import dictionaries
-from ..detect import CORNER_REFINEMENT, DEFAULT_PRESET, PRESETS, build_config, effective_parameters
+from ..detect import (
+    CORNER_REFINEMENT, DEFAULT_PRESET, OWN_SETTINGS, PRESETS, build_config, effective_parameters, opencv_name,
+)
 from ..config import CoordinatesSpec, Job, OutputSpec, load_job
 from ..errors import ConfigError
 from ..formats import format_names, gcp_warnings, get_format, write_gcp_file
@@ -51,6 +53,15 @@ FIND_GCP_FLAGS = (
 FIND_GCP_SWITCHES = (
     (("-r", "--inverted"), "detectInvertedMarker", "detect inverted (white on black) markers"),
     (("--aruco3",), "useAruco3Detection", "use ArUco3 detection"),
+)
+# find-gcp's own stages (find_gcp.detect.OWN_SETTINGS), set by flags like the ones above
+OWN_FLAGS = (
+    ("--min-margin", "minDecodeMargin", float,
+     "drop reads whose decode margin (0..1) is below this; guards the 3x3 set against misread ids"),
+)
+OWN_SWITCHES = (
+    (("--no-align",), "alignTemplate", False, "keep OpenCV's corners: no template alignment (sub-pixel centres)"),
+    (("--no-second-look",), "secondLook", False, "no second, local look for markers OpenCV missed"),
 )
 # gcp_find.py's display options (matplotlib debug window): accepted so old command lines run,
 # but this tool draws no window.
@@ -106,6 +117,11 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     for flags, name, text in FIND_GCP_SWITCHES:
         d.add_argument(*flags, dest=f"aruco_{name}", action="store_const", const=True, default=None,
                        help=f"{text} ({name})")
+    for flag, name, kind, text in OWN_FLAGS:
+        d.add_argument(flag, dest=f"aruco_{name}", type=kind, default=None, metavar="N", help=f"{text} ({name})")
+    for flags, name, const, text in OWN_SWITCHES:
+        d.add_argument(*flags, dest=f"aruco_{name}", action="store_const", const=const, default=None,
+                       help=f"{text} ({name} = {str(const).lower()})")
 
     old = p.add_argument_group("accepted for Find-GCP compatibility, no effect")
     old.add_argument("--debug", action="store_true", help="Find-GCP's matplotlib window: not drawn by find-gcp")
@@ -141,6 +157,10 @@ def _list(args: argparse.Namespace) -> int:
     out.write(f"\nDetector settings (preset {config.preset}; OpenCV defaults filled in):\n")
     for name, value in effective_parameters(config).items():
         out.write(f"  {name} : {value}\n")
+    out.write("\nfind-gcp's own stages (unset = off):\n")
+    for name in OWN_SETTINGS:
+        value = getattr(config, name)
+        out.write(f"  {opencv_name(name)} : {'unset' if value is None else value}\n")
     return 0
 
 

@@ -5,13 +5,15 @@ Layout (keys in this order, indent 2, UTF-8 without escaping)::
     {"dictionary": str, "crs": ODM header string or null,
      "images": [{"path", "name", "width", "height",
                  "detections": [{"marker_id", "label", "centre": [col, row],
-                                 "corners": [[col, row] x 4], "side_px", "score", "used",
+                                 "corners": [[col, row] x 4], "side_px", "score",
+                                 "decode_margin", "fit_residual", "contrast", "used",
                                  "x", "y", "z"}],
                  "problems": [{"source", "message", "kind"}]}],
      "measurements": [{"label", "marker_id", "image", "path", "col", "row", "x", "y", "z"}],
      "problems": [...], "summary": RunSummary.to_dict()}
 
-Pixels are rounded to 4 decimals and scores to 4; x, y, z are numbers (null when the marker
+Pixels are rounded to 4 decimals and scores to 4 (the score's parts are explained at
+``find_gcp.types.MarkerDetection``; null when not measured); x, y, z are numbers (null when the marker
 has no control point). Corners are in OpenCV order (tl, tr, br, bl of the marker itself).
 """
 
@@ -31,6 +33,10 @@ def _px(value: float) -> float:
     return round(float(value), PIXEL_DECIMALS)
 
 
+def _opt(value: Optional[float], decimals: int) -> Optional[float]:
+    return None if value is None else round(float(value), decimals)
+
+
 def _problem(p: Problem) -> Dict[str, Any]:
     return {"source": p.source, "message": p.message, "kind": p.kind}
 
@@ -43,6 +49,9 @@ def _detection(d: MarkerDetection, point: Optional[ControlPoint], used: bool) ->
         "corners": [[_px(c), _px(r)] for c, r in d.corners],
         "side_px": _px(d.side_px),
         "score": round(float(d.score), SCORE_DECIMALS),
+        "decode_margin": _opt(d.decode_margin, SCORE_DECIMALS),
+        "fit_residual": _opt(d.fit_residual, SCORE_DECIMALS),
+        "contrast": _opt(d.contrast, 2),
         "used": used,
         "x": point.x if point is not None else None,
         "y": point.y if point is not None else None,

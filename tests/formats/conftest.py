@@ -29,14 +29,16 @@ def odm_crs_header():
 
 
 def detection(image: str, marker_id: int, centre=(100.0, 200.0), side: float = 40.0,
-              score: float = 0.9, corners=None) -> MarkerDetection:
+              score: float = 0.9, corners=None, decode_margin=None, fit_residual=None,
+              contrast=None) -> MarkerDetection:
     """An axis-aligned square marker of ``side`` pixels around ``centre`` unless ``corners``."""
     col, row = centre
     h = side / 2
     if corners is None:
         corners = ((col - h, row - h), (col + h, row - h), (col + h, row + h), (col - h, row + h))
     return MarkerDetection(image=image, marker_id=marker_id, corners=tuple(corners),
-                           centre=(col, row), side_px=side, score=score)
+                           centre=(col, row), side_px=side, score=score, decode_margin=decode_margin,
+                           fit_residual=fit_residual, contrast=contrast)
 
 
 def point(label: str, x: str, y: str, z: str, marker_id: Optional[int] = None) -> ControlPoint:

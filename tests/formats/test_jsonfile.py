@@ -27,7 +27,8 @@ def test_document_layout_and_values(survey, odm_crs_header):
     assert known == {
         "marker_id": 1, "label": "1", "centre": [1024.5, 768.25],
         "corners": [[1004.5, 748.25], [1044.5, 748.25], [1044.5, 788.25], [1004.5, 788.25]],
-        "side_px": 40.0, "score": 0.9, "used": True,
+        "side_px": 40.0, "score": 0.9, "decode_margin": None, "fit_residual": None, "contrast": None,
+        "used": True,
         "x": 647394.012, "y": 5219874.5, "z": 102.3,
     }
     assert unknown["label"] is None and unknown["used"] is False and unknown["x"] is None

@@ -1,0 +1,213 @@
+"""Sub-pixel marker geometry: align the ideal marker to the photo.
+
+OpenCV's corners come from a polygon fitted to a thresholded contour, optionally moved by
+``cornerSubPix``. On drone markers of 15-40 px that leaves centres 0.1-0.3 px off, biased
+inwards on burnt prints, because a corner is a poor feature: a few pixels, half of them blurred.
+Once the id is known, the whole marker is known: every cell edge, not only the four corners,
+says where it lies. So the marker's cell pattern, with a strip of its quiet zone, is rendered as
+a template and aligned to the photo with a homography, maximising the enhanced correlation
+coefficient (Evangelidis & Psarakis 2008, ``cv2.findTransformECC``). ECC is invariant to
+brightness and contrast, so grey prints, shadow and burnt whites need no level estimates.
+
+The fit is then measured photometrically: the photo, warped into the template's frame, is
+regressed on the template (``photo = black + contrast * template``), which gives the contrast
+in grey levels and the RMS residual as a fraction of that contrast.
+
+A stone lying on the quiet zone is not in the template and would pull the fit towards itself.
+After the first alignment the pixels of the quiet-zone strip that disagree with the template by
+more than :data:`OUTLIER` of the contrast are masked out and the alignment is repeated.
+
+Coordinates follow the project's convention: the centre of the top-left pixel is (0, 0).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Optional, Tuple
+
+import cv2
+import numpy as np
+
+logger = logging.getLogger(__name__)
+
+#: template pixels per marker cell: about the photo's own, within these bounds (finer than the
+#: photo costs time for nothing, coarser loses the edges of large markers)
+MIN_PX_PER_CELL, MAX_PX_PER_CELL = 4, 8
+#: quiet zone included around the black square, in cells: enough for the outer edge's blur,
+#: little enough to stay on the print when the quiet zone is one cell wide
+QUIET_CELLS = 0.75
+#: blur of the photo assumed when rendering the template, sigma in image pixels (lens, pixel
+#: area and demosaicing together); ECC is tolerant of a mismatch, the value only sharpens it
+PHOTO_BLUR_PX = 0.8
+#: a quiet-zone pixel this far from the template (fraction of the contrast) is an occluder
+OUTLIER = 0.35
+#: an alignment that moves a corner further than this (cells) from OpenCV's is not trusted
+MAX_SHIFT_CELLS = 1.0
+#: ECC correlation below this is not a marker aligned
+MIN_CORRELATION = 0.7
+
+_CRITERIA = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 40, 1e-5)
+
+
+@dataclass(frozen=True)
+class Alignment:
+    """The outcome of aligning one marker."""
+
+    #: (4, 2) corners of the black square, OpenCV order; OpenCV's own when ``refined`` is False
+    corners: np.ndarray
+    #: True when the template alignment was accepted
+    refined: bool
+    #: ECC correlation coefficient of the final alignment (1 = perfect), NaN if none ran
+    correlation: float
+    #: fitted white minus black, grey levels
+    contrast: float
+    #: RMS misfit of photo against template over the unmasked pixels, fraction of ``contrast``
+    residual: float
+    #: fraction of quiet-zone pixels masked as occluded
+    occluded: float
+
+
+def _marker_to_template(p: int) -> np.ndarray:
+    """3x3 map from marker cell coordinates (0..n) to template pixel coordinates, ``p`` px per cell."""
+    offset = QUIET_CELLS * p - 0.5  # pixel centres at integers
+    return np.array([[p, 0, offset], [0, p, offset], [0, 0, 1]], dtype=np.float64)
+
+
+@lru_cache(maxsize=512)
+def _template(cells_key: bytes, n: int, p: int, blur_key: int) -> Tuple[np.ndarray, np.ndarray]:
+    """(template 0..1 float32, quiet-zone strip mask uint8) for one cell pattern, ``p`` px per
+    cell and blur (sigma in template px x 100).
+
+    Rendered 4x4 supersampled so cell edges are area-weighted like a camera's pixels.
+    """
+    cells = np.frombuffer(cells_key, dtype=bool).reshape(n, n)
+    size = int(round((n + 2 * QUIET_CELLS) * p))
+    ss = 4
+    # cell coordinate of each sub-sample: template pixel x covers [x - 0.5, x + 0.5)
+    u = ((np.arange(size * ss) + 0.5) / ss) / p - QUIET_CELLS
+    uu, vv = np.meshgrid(u, u)
+    iu, iv = np.floor(uu).astype(np.int64), np.floor(vv).astype(np.int64)
+    inside = (iu >= 0) & (iu < n) & (iv >= 0) & (iv < n)
+    value = np.ones(uu.shape, dtype=np.float32)
+    value[inside] = cells[iv[inside], iu[inside]]
+    template = value.reshape(size, ss, size, ss).mean(axis=(1, 3))
+    sigma = blur_key / 100.0
+    if sigma > 0.05:
+        template = cv2.GaussianBlur(template, (0, 0), sigma)
+    centre_px = (np.arange(size) + 0.5) / p - QUIET_CELLS
+    cu, cv_ = np.meshgrid(centre_px, centre_px)
+    strip = ~((cu >= 0) & (cu < n) & (cv_ >= 0) & (cv_ < n))
+    return np.ascontiguousarray(template, dtype=np.float32), strip.astype(np.uint8)
+
+
+def _photometric(crop: np.ndarray, template: np.ndarray, W: np.ndarray, keep: Optional[np.ndarray]):
+    """Regress the photo (warped into template frame) on the template.
+
+    Returns (contrast, residual fraction, per-template-pixel residual in contrast units, valid
+    mask) or None when too few template pixels land in the photo.
+    """
+    h, w = template.shape
+    flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
+    warped = cv2.warpPerspective(crop, W, (w, h), flags=flags, borderMode=cv2.BORDER_CONSTANT, borderValue=-1.0)
+    valid = warped >= 0
+    use = valid if keep is None else (valid & keep)
+    if use.sum() < 0.5 * template.size:
+        return None
+    t = template[use].astype(np.float64)
+    y = warped[use].astype(np.float64)
+    A = np.stack([np.ones_like(t), t], axis=1)
+    (black, contrast), *_ = np.linalg.lstsq(A, y, rcond=None)
+    if not contrast > 1.0:
+        return None
+    resid = (warped - (black + contrast * template)) / contrast
+    fraction = float(np.sqrt(np.mean(np.square(resid[use]))))
+    return float(contrast), fraction, resid, valid
+
+
+def _convex(q: np.ndarray) -> bool:
+    d = np.roll(q, -1, axis=0) - q
+    cross = d[:, 0] * np.roll(d, -1, axis=0)[:, 1] - d[:, 1] * np.roll(d, -1, axis=0)[:, 0]
+    return bool(np.all(cross > 0) or np.all(cross < 0))
+
+
+def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, blur_px: float = PHOTO_BLUR_PX) -> Alignment:
+    """Refine a decoded marker's corners by aligning its ideal template (see the module text).
+
+    ``corners`` are OpenCV's (4, 2) in the marker's own order, ``cells`` its boolean cell
+    pattern with border (True = white) in the same orientation. Never raises for a marker that
+    does not align: the result then carries OpenCV's corners with ``refined=False``.
+    """
+    quad = np.asarray(corners, dtype=np.float64).reshape(4, 2)
+    n = int(cells.shape[0])
+    side = float(np.mean(np.linalg.norm(quad - np.roll(quad, -1, axis=0), axis=1)))
+    cell_px = side / n
+    unrefined = Alignment(quad, False, math.nan, math.nan, math.nan, 0.0)
+    if not (cell_px > 0.5 and np.all(np.isfinite(quad))):
+        return unrefined
+    p = int(np.clip(round(cell_px), MIN_PX_PER_CELL, MAX_PX_PER_CELL))
+    sigma_t = blur_px * p / cell_px
+    template, strip = _template(np.ascontiguousarray(cells, dtype=bool).tobytes(), n, p, int(round(sigma_t * 20)) * 5)
+
+    # Crop around the marker with room for the quiet zone and the alignment to move.
+    pad = (QUIET_CELLS + 1.0) * cell_px + 3
+    height, width = gray.shape
+    c0 = max(int(math.floor(quad[:, 0].min() - pad)), 0)
+    r0 = max(int(math.floor(quad[:, 1].min() - pad)), 0)
+    c1 = min(int(math.ceil(quad[:, 0].max() + pad)) + 1, width)
+    r1 = min(int(math.ceil(quad[:, 1].max() + pad)) + 1, height)
+    if c1 - c0 < 4 or r1 - r0 < 4:
+        return unrefined
+    crop = gray[r0:r1, c0:c1].astype(np.float32)
+
+    to_template = _marker_to_template(p)
+    square = np.array([[0, 0], [n, 0], [n, n], [0, n]], dtype=np.float64)
+    src = cv2.perspectiveTransform(square.reshape(-1, 1, 2), to_template).reshape(4, 2)
+    local = quad - [c0, r0]
+    W0 = cv2.getPerspectiveTransform(src.astype(np.float32), local.astype(np.float32))
+
+    W = W0.astype(np.float32)
+    mask = None
+    correlation = math.nan
+    occluded = 0.0
+    for attempt in range(2):
+        try:
+            correlation, W = cv2.findTransformECC(template, crop, W.copy(), cv2.MOTION_HOMOGRAPHY, _CRITERIA, mask, 1)
+        except cv2.error as exc:  # did not converge, or the warp left the crop
+            logger.debug("marker alignment failed: %s", str(exc).strip().splitlines()[-1])
+            return _measured(unrefined, crop, template, W0)
+        fit = _photometric(crop, template, W.astype(np.float64), None)
+        if fit is None or attempt == 1:
+            break
+        _contrast, _fraction, resid, valid = fit
+        bad = (np.abs(resid) > OUTLIER) & (strip > 0) & valid
+        occluded = float(bad.sum()) / max(1, int(strip.sum()))
+        if not bad.any():
+            break
+        # The mask lives in the photo's frame: push the bad template pixels through the warp.
+        bad_photo = cv2.warpPerspective(bad.astype(np.uint8) * 255, W.astype(np.float64), (crop.shape[1], crop.shape[0]),
+                                        flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        bad_photo = cv2.dilate(bad_photo, np.ones((3, 3), np.uint8))
+        mask = (bad_photo == 0).astype(np.uint8)
+    refined_local = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W.astype(np.float64)).reshape(4, 2)
+    shift = float(np.max(np.linalg.norm(refined_local - local, axis=1)))
+    if not (correlation >= MIN_CORRELATION and shift <= MAX_SHIFT_CELLS * cell_px and _convex(refined_local)):
+        logger.debug("marker alignment rejected: correlation %.3f, corner shift %.2f px", correlation, shift)
+        return _measured(unrefined, crop, template, W0)
+    keep = None
+    if mask is not None:
+        keep = cv2.warpPerspective(mask, W.astype(np.float64), template.shape[::-1],
+                                   flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP) > 0
+    fit = _photometric(crop, template, W.astype(np.float64), keep)
+    contrast, fraction = (fit[0], fit[1]) if fit is not None else (math.nan, math.nan)
+    return Alignment(refined_local + [c0, r0], True, float(correlation), contrast, fraction, occluded)
+
+
+def _measured(unrefined: Alignment, crop: np.ndarray, template: np.ndarray, W0: np.ndarray) -> Alignment:
+    """OpenCV's corners, with contrast and residual measured there."""
+    fit = _photometric(crop, template, W0.astype(np.float64), None)
+    if fit is None:
+        return unrefined
+    return Alignment(unrefined.corners, False, math.nan, fit[0], fit[1], 0.0)
