@@ -166,9 +166,36 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bl
     square = np.array([[0, 0], [n, 0], [n, n], [0, n]], dtype=np.float64)
     src = cv2.perspectiveTransform(square.reshape(-1, 1, 2), to_template).reshape(4, 2)
     local = quad - [c0, r0]
+    # OpenCV's polygon sometimes cuts or stretches one corner by a cell (a grey quiet zone, a
+    # stone); if its quad does not align, each corner in turn is replaced by the parallelogram
+    # completion of the other three.
+    starts = [local] + [_completed(local, k) for k in range(4)]
+    for k, start in enumerate(starts):
+        run = _run_ecc(template, strip, crop, src, start, cell_px)
+        if run is not None:
+            W, correlation, occluded, keep = run
+            if k:
+                logger.debug("marker aligned after replacing corner %d", k - 1)
+            fit = _photometric(crop, template, W, keep)
+            contrast, fraction = (fit[0], fit[1]) if fit is not None else (math.nan, math.nan)
+            refined = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W).reshape(4, 2) + [c0, r0]
+            return Alignment(refined, True, correlation, contrast, fraction, occluded)
     W0 = cv2.getPerspectiveTransform(src.astype(np.float32), local.astype(np.float32))
+    return _measured(unrefined, crop, template, W0)
 
-    W = W0.astype(np.float32)
+
+def _completed(quad: np.ndarray, k: int) -> np.ndarray:
+    """``quad`` with corner ``k`` moved to complete the parallelogram of the other three."""
+    out = quad.copy()
+    out[k] = quad[(k - 1) % 4] + quad[(k + 1) % 4] - quad[(k + 2) % 4]
+    return out
+
+
+def _run_ecc(template: np.ndarray, strip: np.ndarray, crop: np.ndarray, src: np.ndarray, start: np.ndarray,
+             cell_px: float) -> Optional[Tuple[np.ndarray, float, float, Optional[np.ndarray]]]:
+    """Align from one starting quad: (warp template->crop, correlation, occluded fraction,
+    template pixels kept), or None if ECC fails or its result is not trusted."""
+    W = cv2.getPerspectiveTransform(src.astype(np.float32), start.astype(np.float32)).astype(np.float32)
     mask = None
     correlation = math.nan
     occluded = 0.0
@@ -177,7 +204,7 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bl
             correlation, W = cv2.findTransformECC(template, crop, W.copy(), cv2.MOTION_HOMOGRAPHY, _CRITERIA, mask, 1)
         except cv2.error as exc:  # did not converge, or the warp left the crop
             logger.debug("marker alignment failed: %s", str(exc).strip().splitlines()[-1])
-            return _measured(unrefined, crop, template, W0)
+            return None
         fit = _photometric(crop, template, W.astype(np.float64), None)
         if fit is None or attempt == 1:
             break
@@ -191,18 +218,16 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bl
                                         flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
         bad_photo = cv2.dilate(bad_photo, np.ones((3, 3), np.uint8))
         mask = (bad_photo == 0).astype(np.uint8)
-    refined_local = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W.astype(np.float64)).reshape(4, 2)
-    shift = float(np.max(np.linalg.norm(refined_local - local, axis=1)))
-    if not (correlation >= MIN_CORRELATION and shift <= MAX_SHIFT_CELLS * cell_px and _convex(refined_local)):
+    W64 = W.astype(np.float64)
+    refined = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W64).reshape(4, 2)
+    shift = float(np.max(np.linalg.norm(refined - start, axis=1)))
+    if not (correlation >= MIN_CORRELATION and shift <= MAX_SHIFT_CELLS * cell_px and _convex(refined)):
         logger.debug("marker alignment rejected: correlation %.3f, corner shift %.2f px", correlation, shift)
-        return _measured(unrefined, crop, template, W0)
+        return None
     keep = None
     if mask is not None:
-        keep = cv2.warpPerspective(mask, W.astype(np.float64), template.shape[::-1],
-                                   flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP) > 0
-    fit = _photometric(crop, template, W.astype(np.float64), keep)
-    contrast, fraction = (fit[0], fit[1]) if fit is not None else (math.nan, math.nan)
-    return Alignment(refined_local + [c0, r0], True, float(correlation), contrast, fraction, occluded)
+        keep = cv2.warpPerspective(mask, W64, template.shape[::-1], flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP) > 0
+    return W64, float(correlation), occluded, keep
 
 
 def _measured(unrefined: Alignment, crop: np.ndarray, template: np.ndarray, W0: np.ndarray) -> Alignment:

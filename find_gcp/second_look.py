@@ -76,37 +76,62 @@ def _codes(dictionary: str) -> Tuple[np.ndarray, np.ndarray]:
     return np.array(rows), np.array(keys)
 
 
+#: scales tried when a rejected quad's outer ring reads light: the quad is then the outline of
+#: the marker with (part of) its quiet zone, merged with light ground -- a grey print's 2-cell
+#: quiet zone makes a 3x3 marker's quad up to 1.8x too large
+SHRINK = (0.86, 0.80, 0.74, 0.68, 0.62, 0.56)
+
+
 def read_quad(gray: np.ndarray, quad: np.ndarray, dictionary: str, border_bits: int) -> Optional[Tuple[np.ndarray, int]]:
     """Read a candidate quad: (corners in the marker's own order, id), or None.
 
     The quad's corners may be in any cyclic order (OpenCV's rejected candidates are); the
-    returned corners start at the marker's top-left.
+    returned corners start at the marker's top-left. A quad whose outer ring reads light is
+    read again shrunk towards its centre (:data:`SHRINK`).
     """
-    from .detect import sample_cells
-
     quad = np.asarray(quad, dtype=np.float64).reshape(4, 2)
     k = dictionaries.info(dictionary).marker_size
     n = k + 2 * border_bits
+    read, ring_light, _ = _read_cells(gray, quad, dictionary, n, border_bits)
+    if read is not None or not ring_light:
+        return read
+    # Several scales may read; the one whose cells sit furthest from the threshold fits best.
+    centre = quad.mean(axis=0)
+    best, best_margin = None, 0.0
+    for scale in SHRINK:
+        read, _, margin = _read_cells(gray, centre + scale * (quad - centre), dictionary, n, border_bits)
+        if read is not None and margin > best_margin:
+            best, best_margin = read, margin
+    return best
+
+
+def _read_cells(gray: np.ndarray, quad: np.ndarray, dictionary: str, n: int,
+                border_bits: int) -> Tuple[Optional[Tuple[np.ndarray, int]], bool, float]:
+    """One read of ``quad`` as ``n`` x ``n`` cells: (read or None, outer ring has light cells,
+    smallest distance of a cell from the threshold as a fraction of the dark-light range)."""
+    from .detect import sample_cells
+
     values = sample_cells(gray, quad, n)
     ordered = np.sort(values.reshape(-1))
     gaps = np.diff(ordered)
     split = int(np.argmax(gaps))
     if gaps[split] < MIN_GAP:
-        return None
+        return None, False, 0.0
     threshold = (ordered[split] + ordered[split + 1]) / 2
+    margin = float(gaps[split] / 2 / max(ordered[-1] - ordered[0], 1e-9))
     light = values > threshold
     border = np.ones((n, n), dtype=bool)
     border[border_bits:n - border_bits, border_bits:n - border_bits] = False
     if light[border].any():
-        return None
+        return None, bool(light[border].mean() > 0.5), margin
     inner = light[border_bits:n - border_bits, border_bits:n - border_bits].reshape(-1)
     codes, keys = _codes(dictionary)
     hits = np.flatnonzero(np.all(codes == inner, axis=1))
     if len(hits) != 1:  # none, or a pattern that is two ids (a symmetric code): not readable
-        return None
+        return None, False, margin
     marker_id, turn = (int(v) for v in keys[hits[0]])
     # values sampled from corners q are the marker turned by -turn, so its top-left is q[turn]
-    return np.roll(quad, -turn, axis=0), marker_id
+    return (np.roll(quad, -turn, axis=0), marker_id), False, margin
 
 
 def _near(quad: np.ndarray, found: Sequence[np.ndarray]) -> bool:

@@ -40,14 +40,15 @@ def test_grey_3x3_markers_found_with_float_centres(grey_3x3_view):
     found = {d.marker_id: d for d in result.detections}
     assert set(found) == set(truth), "every visible marker found, no other id"
     errors = [centre_error(found[i], truth[i]) for i in truth]
-    assert max(errors) < 0.4
-    assert float(np.sqrt(np.mean(np.square(errors)))) < 0.25
+    # template alignment: hundredths of a pixel (OpenCV's corners alone: 0.5 px RMS here)
+    assert max(errors) < 0.1
+    assert float(np.sqrt(np.mean(np.square(errors)))) < 0.05
     # float centres: Find-GCP rounds to whole pixels, which alone costs ~0.4 px
     assert any(abs(d.col - round(d.col)) > 0.01 for d in found.values())
     assert all(d.image == "view.jpg" and 0 <= d.score <= 1 for d in found.values())
-    # clean reads score high (OpenCV 4.8 reads one marker here with a quad grown into its grey
-    # quiet zone, and the score says so with 0: that is the score doing its job)
-    assert np.median([d.score for d in found.values()]) > 0.8
+    # clean reads score high, every part of the score measured
+    assert min(d.score for d in found.values()) > 0.8
+    assert all(d.fit_residual < 0.1 and d.contrast > 60 for d in found.values())
 
 
 def test_drone_preset_beats_unrefined_centres(grey_3x3_view):
@@ -58,7 +59,7 @@ def test_drone_preset_beats_unrefined_centres(grey_3x3_view):
         found = Detector(config).detect(img).detections
         return float(np.sqrt(np.mean([centre_error(d, truth[d.marker_id]) ** 2 for d in found])))
 
-    assert rms(build_config(dictionary=99)) < 0.7 * rms(build_config(preset="opencv", dictionary=99))
+    assert rms(build_config(dictionary=99)) < 0.2 * rms(build_config(preset="opencv", dictionary=99))
 
 
 @pytest.mark.parametrize("dictionary, marker_id", [("DICT_4X4_100", 37), ("DICT_3X3_32", 31), ("DICT_5X5_250", 200)])
@@ -69,11 +70,11 @@ def test_corner_order_and_projective_centre_under_tilt(dictionary, marker_id):
     [d] = detect_markers(view.image, build_config(dictionary=dictionary)).detections
     assert d.marker_id == marker_id
     # corners come back in the marker's own order (TL, TR, BR, BL as printed), whatever the rotation
-    assert np.max(np.linalg.norm(np.array(d.corners) - np.array(truth.corners), axis=1)) < 0.35
+    assert np.max(np.linalg.norm(np.array(d.corners) - np.array(truth.corners), axis=1)) < 0.1
     # under perspective the mean of the corners is not the centre; the diagonals' crossing is
     mean = np.mean(np.array(truth.corners), axis=0)
     assert np.hypot(*(mean - truth.centre)) > 0.5
-    assert centre_error(d, truth) < 0.2
+    assert centre_error(d, truth) < 0.05
 
 
 def test_quad_centre_is_diagonal_intersection():

@@ -1,0 +1,94 @@
+"""Template alignment (find_gcp.refine) against the generator's exact truth."""
+
+import cv2
+import numpy as np
+import pytest
+
+from find_gcp.detect import quad_centre
+from find_gcp.dictionaries import marker_cells
+from find_gcp.refine import align_marker
+from find_gcp.synthetic.effects import SUN_BURN, Effects
+from find_gcp.synthetic.scene import render_marker_patch
+
+
+def patch(side, centre, marker_id, *, white=235.0, quiet=1.0, burn=0.0, blur=0.7, rotation=21.0, tilt=(0.06, -0.04),
+          seed=0, background="textured"):
+    view = render_marker_patch(side, centre, size=(120, 120), marker_id=marker_id, dictionary="DICT_3X3_32",
+                               rotation_deg=rotation, tilt=tilt, white=white, quiet_zone_cells=quiet,
+                               background=background,
+                               effects=Effects(blur_sigma=blur, noise_sigma=2.0, sun_burn=burn, jpeg_quality=90),
+                               seed=seed)
+    return cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY), view.markers[0]
+
+
+def jitter(corners, amount, seed):
+    """Truth corners moved by up to ``amount`` px each: a detector's rough quad."""
+    rng = np.random.default_rng(seed)
+    return np.asarray(corners) + rng.uniform(-amount, amount, (4, 2))
+
+
+@pytest.mark.parametrize("side", [12, 18, 30, 55])
+@pytest.mark.parametrize("white, quiet", [(95.0, 2.0), (235.0, 1.0)])
+def test_centre_within_a_twentieth_of_a_pixel(side, white, quiet):
+    errors = []
+    for k in range(4):
+        centre = (59.5 + 0.37 * k, 60.2 - 0.23 * k)
+        img, truth = patch(side, centre, 3 + 7 * k, white=white, quiet=quiet, rotation=13 + 71 * k, seed=k)
+        rough = jitter(truth.corners, 0.4 * side / 5, seed=k)  # up to 0.4 of a cell off
+        a = align_marker(img, rough, marker_cells("DICT_3X3_32", truth.marker_id))
+        assert a.refined
+        errors.append(np.hypot(*np.subtract(quad_centre(a.corners), truth.centre)))
+        # corners too, not only their average
+        assert np.max(np.linalg.norm(a.corners - np.asarray(truth.corners), axis=1)) < 0.25
+        assert a.correlation > 0.95 and a.residual < 0.1
+        assert a.contrast == pytest.approx(white - 20.0, rel=0.15)
+    assert max(errors) < 0.05, errors
+
+
+def test_burnt_print_is_still_centred():
+    errors = []
+    for k in range(4):
+        img, truth = patch(20, (60.3, 59.6), 5 + k, burn=SUN_BURN["strong"], rotation=40 * k, seed=10 + k)
+        a = align_marker(img, jitter(truth.corners, 0.8, seed=k), marker_cells("DICT_3X3_32", truth.marker_id))
+        assert a.refined
+        errors.append(np.hypot(*np.subtract(quad_centre(a.corners), truth.centre)))
+    # glare shrinks every black cell alike, so the edges move but the centre stays
+    assert max(errors) < 0.12, errors
+
+
+def test_stone_on_the_quiet_zone_is_masked_out():
+    img, truth = patch(24, (60.0, 60.0), 9, rotation=0.0, tilt=(0.0, 0.0), background=150.0)
+    clean = align_marker(img, jitter(truth.corners, 0.6, 1), marker_cells("DICT_3X3_32", 9))
+    stoned = img.copy()
+    # a dark stone over the right half of the quiet zone, touching the black border
+    cv2.circle(stoned, (60 + 12 + 4, 60), 5, 40, -1, lineType=cv2.LINE_AA)
+    a = align_marker(stoned, jitter(truth.corners, 0.6, 1), marker_cells("DICT_3X3_32", 9))
+    assert a.refined and a.occluded > 0.03 and clean.occluded == 0.0
+    assert np.hypot(*np.subtract(quad_centre(a.corners), truth.centre)) < 0.1
+
+
+def test_one_corner_a_cell_off_still_aligns():
+    img, truth = patch(22, (60.0, 60.0), 12, white=95.0, quiet=2.0)
+    rough = np.asarray(truth.corners, dtype=np.float64).copy()
+    rough[0] += (-4.5, 3.0)  # a polygon corner cut by a grey quiet zone, as OpenCV 4.8 gives
+    a = align_marker(img, rough, marker_cells("DICT_3X3_32", 12))
+    assert a.refined
+    assert np.hypot(*np.subtract(quad_centre(a.corners), truth.centre)) < 0.05
+
+
+def test_a_quad_with_no_marker_is_left_as_given():
+    img = np.full((100, 100), 128, np.uint8)
+    cv2.randn(img, 128, 3)
+    quad = np.array([[30.0, 30.0], [60.0, 30.0], [60.0, 60.0], [30.0, 60.0]])
+    a = align_marker(img, quad, marker_cells("DICT_3X3_32", 0))
+    assert not a.refined
+    assert np.array_equal(a.corners, quad)
+
+
+def test_wrong_id_does_not_align():
+    # the template of another id pulls cells onto the wrong places: a poor fit, not a good one
+    img, truth = patch(30, (60.0, 60.0), 0, rotation=0.0, tilt=(0.0, 0.0))
+    right = align_marker(img, np.asarray(truth.corners), marker_cells("DICT_3X3_32", 0))
+    wrong = align_marker(img, np.asarray(truth.corners), marker_cells("DICT_3X3_32", 15))
+    assert right.residual < 0.1
+    assert not wrong.refined or wrong.residual > 2 * right.residual

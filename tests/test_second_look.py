@@ -1,0 +1,81 @@
+"""The second look (find_gcp.second_look) and the decode-margin bar, on generated images."""
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from find_gcp.detect import Detector, build_config
+from find_gcp.images import read_gray
+from find_gcp.second_look import read_quad
+from find_gcp.synthetic.effects import Effects
+from find_gcp.synthetic.scene import render_marker_patch
+
+SAMPLES = Path(__file__).resolve().parent.parent / "samples"
+
+
+@pytest.mark.parametrize("dictionary, ids", [("DICT_3X3_32", (0, 9, 17, 31)), ("DICT_4X4_50", (1, 22, 49))])
+@pytest.mark.parametrize("turn", range(4))
+def test_read_quad_returns_the_markers_own_corner_order(dictionary, ids, turn):
+    for marker_id in ids:
+        view = render_marker_patch(30, (50.2, 49.7), size=(100, 100), marker_id=marker_id, dictionary=dictionary,
+                                   rotation_deg=17 + 40 * turn, effects=Effects(blur_sigma=0.6, noise_sigma=2))
+        gray = cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY)
+        truth = np.asarray(view.markers[0].corners)
+        # rejected candidates come in any cyclic order
+        read = read_quad(gray, np.roll(truth, turn, axis=0), dictionary, 1)
+        assert read is not None
+        corners, found_id = read
+        assert found_id == marker_id
+        assert np.allclose(corners, truth)
+
+
+def test_a_quad_grown_into_the_quiet_zone_is_read_shrunk():
+    # a grey print on light soil: the dark blob OpenCV outlines is marker + part of the quiet zone
+    view = render_marker_patch(25, (60.0, 60.0), size=(120, 120), marker_id=3, dictionary="DICT_3X3_32",
+                               white=95.0, quiet_zone_cells=2.0, background=200.0, rotation_deg=10,
+                               effects=Effects(blur_sigma=0.6, noise_sigma=2))
+    gray = cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY)
+    truth = np.asarray(view.markers[0].corners)
+    grown = 60.0 + 1.35 * (truth - 60.0)
+    read = read_quad(gray, grown, "DICT_3X3_32", 1)
+    assert read is not None and read[1] == 3
+    # the read's corners are only the start: alignment makes them exact (Detector.measure)
+    assert np.max(np.linalg.norm(read[0] - truth, axis=1)) < 2.0
+
+
+def test_noise_quads_are_not_read():
+    rng = np.random.default_rng(5)
+    gray = rng.integers(0, 256, (100, 100)).astype(np.uint8)
+    gray = cv2.GaussianBlur(gray, (0, 0), 1.2)
+    hits = 0
+    for k in range(200):
+        c = rng.uniform(25, 75, 2)
+        s = rng.uniform(8, 30)
+        quad = c + s / 2 * np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]])
+        hits += read_quad(gray, quad, "DICT_3X3_32", 1) is not None
+    assert hits <= 2  # every one of them would still have to pass alignment and the margin bar
+
+
+@pytest.fixture(scope="module")
+def sample_truth():
+    return json.loads((SAMPLES / "truth_3x3.json").read_text())
+
+
+def test_sample_flight_every_visible_marker_found_only_with_the_second_look(sample_truth):
+    # marker 3 of samples/flight_3x3 is a grey print on bright soil: its quiet zone merges with
+    # the ground, and plain OpenCV passes never outline it on OpenCV 4.8 or 5.1
+    with_look = Detector(build_config(dictionary=99))
+    without = Detector(build_config(dictionary=99, overrides={"secondLook": False}))
+    missed_without = 0
+    for image in sample_truth["images"]:
+        gray = read_gray(str(SAMPLES / "flight_3x3" / image["name"]))
+        truth = {m["marker_id"]: m["centre"] for m in image["markers"]}
+        found = {d.marker_id: d for d in with_look.detect(gray).detections}
+        assert set(truth) <= set(found), image["name"]
+        for marker_id, centre in truth.items():
+            assert np.hypot(found[marker_id].col - centre[0], found[marker_id].row - centre[1]) < 0.1
+        missed_without += len(set(truth) - {d.marker_id for d in without.detect(gray).detections})
+    assert missed_without >= 3
