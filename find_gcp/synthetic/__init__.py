@@ -3,12 +3,14 @@
 - :mod:`.camera`: pinhole camera with OpenCV distortion in a local east-north-up frame;
 - :mod:`.render`: supersampled inverse-mapping renderer and procedural ground texture;
 - :mod:`.markers`: printed ArUco markers lying in the world;
+- :mod:`.clutter`: stones lying over prints and ground, and marker look-alikes;
 - :mod:`.effects`: blur, noise, vignetting, sun burn, shadows, JPEG;
 - :mod:`.scene`: ``render_view`` and ``render_marker_patch``;
 - :mod:`.flight`: ``make_flight``, a small survey flight written to disk.
 """
 
 from .camera import Camera
+from .clutter import LOOKALIKE_KINDS, LookAlike, Stone, foreign_marker, paving, random_lookalike
 from .effects import SUN_BURN, Effects, Shadow, apply_effects
 from .markers import DICT_3X3_32, MarkerSpec
 from .render import GroundTexture, PathFeature, render_plane, render_samples
@@ -18,6 +20,7 @@ __all__ = [
     "Camera", "Effects", "Shadow", "SUN_BURN", "apply_effects", "DICT_3X3_32", "MarkerSpec",
     "GroundTexture", "PathFeature", "render_plane", "render_samples", "TruthMarker", "View",
     "patch_homography", "render_marker_patch", "render_view",
+    "LOOKALIKE_KINDS", "LookAlike", "Stone", "foreign_marker", "paving", "random_lookalike",
 ]
 
 from .flight import FlightTruth, GcpTruth, ImageTruth, load_flight_truth, make_flight  # noqa: E402

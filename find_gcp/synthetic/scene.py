@@ -5,9 +5,12 @@
 under a known homography). Both return a :class:`View`: the BGR image and, per marker, the
 true corners and centre -- projections of the world geometry, not measurements.
 
-Rendering: the whole frame at ``ground_supersample`` samples per pixel, then every marker's
-footprint again at ``supersample`` x ``supersample``. Only the marker boxes need the
-supersampling (their edges are what detection measures), which keeps a 20 MP frame cheap.
+Rendering: the whole frame at ``ground_supersample`` samples per pixel, then every stone's
+footprint again at that sampling, then every marker's and look-alike's footprint at
+``supersample`` x ``supersample``. Only the marker boxes need the supersampling (their edges
+are what detection measures), which keeps a 20 MP frame cheap. Every box is shaded with all
+the prints and stones that reach into it, so a stone on a marker's quiet zone is
+anti-aliased there like the marker's own edges, and boxes that overlap agree.
 """
 
 from __future__ import annotations
@@ -22,8 +25,9 @@ import numpy as np
 from find_gcp.types import Point2, Quad
 
 from .camera import Camera
+from .clutter import LookAlike, Stone
 from .effects import Effects, apply_effects
-from .markers import MarkerSpec, shade_markers
+from .markers import MarkerSpec, SquareOnGround, shade_markers
 from .render import Box, GroundTexture, flat_texture, render_samples
 
 logger = logging.getLogger(__name__)
@@ -45,9 +49,13 @@ class TruthMarker:
     centre: Point2
     #: mean side of the projected black square, pixels
     side_px: float
+    #: a MarkerSpec, or a LookAlike for ``lookalike`` entries
     spec: MarkerSpec
     #: True when the whole print (quiet zone included) is inside the image and in front
     visible: bool
+    #: True for a look-alike (``View.lookalikes``): not a marker of the survey. Its marker_id
+    #: is -1, or the id in its own dictionary for a marker of another dictionary
+    lookalike: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -56,8 +64,11 @@ class View:
 
     #: BGR uint8, shape (height, width, 3)
     image: np.ndarray
+    #: the survey's markers only
     markers: Tuple[TruthMarker, ...]
     camera: Optional[Camera] = None
+    #: where the look-alikes are (flagged ``lookalike``); never markers of the survey
+    lookalikes: Tuple[TruthMarker, ...] = ()
 
     def visible_markers(self) -> Tuple[TruthMarker, ...]:
         return tuple(m for m in self.markers if m.visible)
@@ -98,7 +109,7 @@ def _tint(gray: np.ndarray, soil: np.ndarray, print_weight: Optional[np.ndarray]
     return out
 
 
-def _truth(camera: Camera, spec: MarkerSpec) -> TruthMarker:
+def _truth(camera: Camera, spec: SquareOnGround, lookalike: bool = False) -> TruthMarker:
     corners = camera.project(spec.corners_world())
     centre = camera.project([[spec.x, spec.y, spec.z]])[0]
     outer = camera.project(spec.outline_world(spec.quiet_zone_cells))
@@ -109,9 +120,10 @@ def _truth(camera: Camera, spec: MarkerSpec) -> TruthMarker:
         and np.all(outer[:, 1] >= -0.5) and np.all(outer[:, 1] <= h - 0.5)
     )
     if not np.all(np.isfinite(corners)):
-        return TruthMarker(spec.marker_id, _quad(np.full((4, 2), np.nan)), (math.nan, math.nan), math.nan, spec, False)
+        return TruthMarker(spec.marker_id, _quad(np.full((4, 2), np.nan)), (math.nan, math.nan), math.nan, spec,
+                           False, lookalike)
     return TruthMarker(int(spec.marker_id), _quad(corners), (float(centre[0]), float(centre[1])),
-                       _side(corners), spec, visible)
+                       _side(corners), spec, visible, lookalike)
 
 
 def render_view(
@@ -123,12 +135,19 @@ def render_view(
     supersample: int = 4,
     ground_supersample: int = 1,
     effects: Optional[Effects] = None,
+    occluders: Sequence[Stone] = (),
+    lookalikes: Sequence[LookAlike] = (),
 ) -> View:
     """Photograph ``markers`` lying on ``ground`` (default ``GroundTexture(seed)``).
 
     ``ground`` is any texture ``f(x, y) -> grey`` in world metres, or an object with a
     ``layers(x, y) -> (grey, soil)`` method like :class:`GroundTexture` (soil tints the
     colour). ``seed`` also seeds the effects' noise.
+
+    ``occluders`` (:class:`~find_gcp.synthetic.clutter.Stone`) lie over everything, prints
+    included: where one covers a print, the print is hidden and does not burn.
+    ``lookalikes`` are rendered like markers but listed in ``View.lookalikes``, not in
+    ``View.markers``. Without either the image is the same as before they existed.
     """
     if ground is None:
         ground = GroundTexture(seed=seed)
@@ -153,17 +172,15 @@ def render_view(
     gray = base[..., 0]
     soil = base[..., 1]
     weight = np.zeros((h, w), np.float32)
+    prints = list(markers) + list(lookalikes)
+    stones = tuple(occluders)
 
-    truths = []
-    for spec in markers:
-        truths.append(_truth(camera, spec))
-        box = _footprint(camera.project(spec.outline_world(spec.quiet_zone_cells + 0.5)), w, h)
-        if box is None:
-            continue
-        # Every marker whose print reaches into this box, so overlapping boxes agree.
-        near = [m for m in markers if _overlaps(camera, m, box)]
+    def paint(box: Box, samples: int) -> None:
+        # Every print and stone reaching into this box, so overlapping boxes agree.
+        near = [m for m in prints if _overlaps(camera, m, box)]
+        on_top = [o for o in stones if _box_overlap(camera.project(o.outline_world()), box)]
 
-        def shade_box(cols, rows, near=near):
+        def shade_box(cols, rows):
             cache = {}
 
             def on_plane(z):
@@ -176,22 +193,44 @@ def render_view(
             g, s = ground_layers(np.where(hit, x0, 0.0), np.where(hit, y0, 0.0))
             g = np.where(hit, g, 0.0)
             value, cover = shade_markers(near, on_plane, g)
+            for stone in on_top:
+                x, y = on_plane(stone.z)
+                v, covered = stone.shade(x, y)  # NaN (rays missing the plane) is never covered
+                value[covered] = v[covered]
+                cover[covered] = 0.0  # a stone on the print: no print there to burn
             return np.stack([value, s, cover], axis=-1)
 
-        patch = render_samples((w, h), shade_box, supersample=supersample, box=box)
+        patch = render_samples((w, h), shade_box, supersample=samples, box=box)
         c0, r0, c1, r1 = box
         gray[r0:r1, c0:c1] = patch[..., 0]
         soil[r0:r1, c0:c1] = patch[..., 1]
         weight[r0:r1, c0:c1] = patch[..., 2]
 
+    # Stones outside any print at ground sampling; the prints' boxes come after and redraw
+    # the stones that reach into them supersampled.
+    for stone in stones:
+        box = _footprint(camera.project(stone.outline_world()), w, h)
+        if box is not None:
+            paint(box, ground_supersample)
+    for spec in prints:
+        box = _footprint(camera.project(spec.outline_world(spec.quiet_zone_cells + 0.5)), w, h)
+        if box is not None:
+            paint(box, supersample)
+    truths = tuple(_truth(camera, spec) for spec in markers)
+    fakes = tuple(_truth(camera, spec, lookalike=True) for spec in lookalikes)
+
     bgr = _tint(gray, soil, weight)
     del base, gray, soil
     image = apply_effects(bgr, effects or Effects(), seed=seed, print_mask=weight, overwrite=True)
-    return View(image=image, markers=tuple(truths), camera=camera)
+    return View(image=image, markers=truths, camera=camera, lookalikes=fakes)
 
 
-def _overlaps(camera: Camera, spec: MarkerSpec, box: Box) -> bool:
-    px = camera.project(spec.outline_world(spec.quiet_zone_cells + 0.5))
+def _overlaps(camera: Camera, spec: SquareOnGround, box: Box) -> bool:
+    return _box_overlap(camera.project(spec.outline_world(spec.quiet_zone_cells + 0.5)), box)
+
+
+def _box_overlap(px: np.ndarray, box: Box) -> bool:
+    """Whether projected outline points reach into a pixel box (False if any is not in front)."""
     if not np.all(np.isfinite(px)):
         return False
     c0, r0, c1, r1 = box
