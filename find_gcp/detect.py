@@ -22,6 +22,7 @@ import math
 import os
 import re
 from dataclasses import dataclass, fields
+from functools import lru_cache
 from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
 
 import cv2
@@ -101,6 +102,10 @@ class DetectorConfig:
     #: smallest decode margin (``decode_margin``) a read must clear to be reported, 0..1;
     #: reads below it are dropped as possible misreads
     min_decode_margin: Optional[float] = None
+    #: largest misfit of the worst data cell against the aligned template (fraction of the
+    #: contrast) a read may have, unless it is at most twice the whole marker's misfit (blur and
+    #: noise misfit every cell alike; a look-alike's light patch misses the cell grid somewhere)
+    max_cell_misfit: Optional[float] = None
     #: look again, locally, at quads OpenCV could not decode and at small dark blobs it did
     #: not see as quads (``find_gcp.second_look``)
     second_look: Optional[bool] = None
@@ -132,7 +137,7 @@ class DetectorConfig:
 
 _NON_ARUCO = ("dictionary", "preset")
 #: find-gcp's own settings: validated and layered like the ArUco ones, never given to OpenCV
-OWN_SETTINGS = ("align_template", "min_decode_margin", "second_look")
+OWN_SETTINGS = ("align_template", "min_decode_margin", "max_cell_misfit", "second_look")
 
 
 def aruco_fields() -> Tuple[dataclasses.Field, ...]:
@@ -180,6 +185,8 @@ def _coerce(name: str, value: Any, source: str) -> Any:
         raise ConfigError(f"{label}: expected a number, got {value!r}")
     if name == "min_decode_margin" and not 0 <= float(value) <= 1:
         raise ConfigError(f"{label}: expected a margin between 0 and 1, got {value!r}")
+    if name == "max_cell_misfit" and not float(value) > 0:
+        raise ConfigError(f"{label}: expected a positive fraction of the contrast, got {value!r}")
     if kind is int:
         if float(value) != int(value):
             raise ConfigError(f"{label}: expected a whole number, got {value!r}")
@@ -241,6 +248,12 @@ PRESETS: Dict[str, Dict[str, Any]] = {
         # refinement stays off (its default); the two settings below apply only when a user
         # switches it back on.
         "align_template": True,
+        # false ids: in the 3x3 set most ids are one cell apart, and a quarter of all 3x3 patterns
+        # are some id, so a misread cell or a dark square with a light patch (a look-alike) reads
+        # as a marker. A read must clear both bars; on bench/detect_strata.py they drop 70 of 73
+        # false reads and 2.6 % of true ones (mostly markers crossed by a shadow's edge).
+        "min_decode_margin": 0.05,
+        "max_cell_misfit": 0.25,
         # markers OpenCV misses (small on bright ground, grey quiet zone merged with soil) or
         # cannot decode (burnt border, shadow edge) get a second look (find_gcp.second_look)
         "second_look": True,
@@ -365,23 +378,32 @@ def mean_side(corners: np.ndarray) -> float:
     return float(np.mean(np.linalg.norm(c - np.roll(c, -1, axis=0), axis=1)))
 
 
+#: sub-samples per cell along each axis; an even count, so none falls on a cell's middle line,
+#: where a printed centre cross runs (``find-gcp markers --cross``)
+_SUB = 4
+
+
+@lru_cache(maxsize=64)
+def _cell_grid(cells: int, margin: float) -> np.ndarray:
+    """Sample positions (in cells) of :func:`sample_cells`, (cells*_SUB)^2 x 1 x 2."""
+    offs = margin + (1 - 2 * margin) * (np.arange(_SUB) + 0.5) / _SUB
+    u = (np.arange(cells)[:, None] + offs[None, :]).reshape(-1)  # per cell, _SUB sub-positions
+    uu, vv = np.meshgrid(u, u)  # x = column index, y = row index in marker cells
+    return np.stack([uu.ravel(), vv.ravel()], axis=-1).reshape(-1, 1, 2)
+
+
 def sample_cells(gray: np.ndarray, corners: np.ndarray, cells: int, margin: float = 0.25) -> np.ndarray:
     """Mean intensity of the middle of each cell of the marker whose outer corners are given.
 
-    Each cell is sampled on a 3x3 grid inside its central part (``margin`` of the cell ignored on
+    Each cell is sampled on a 4x4 grid inside its central part (``margin`` of the cell ignored on
     every side, so blur across cell edges matters little), bilinearly interpolated.
     """
-    src = np.array([[0, 0], [cells, 0], [cells, cells], [0, cells]], dtype=np.float64)
-    H = cv2.getPerspectiveTransform(src.astype(np.float32), np.asarray(corners, dtype=np.float32))
-    offs = margin + (1 - 2 * margin) * (np.arange(3) + 0.5) / 3
-    u = (np.arange(cells)[:, None] + offs[None, :]).reshape(-1)  # per cell, 3 sub-positions
-    uu, vv = np.meshgrid(u, u)  # x = column index, y = row index in marker cells
-    pts = np.stack([uu.ravel(), vv.ravel(), np.ones(uu.size)], axis=0)
-    q = H @ pts
-    mx = (q[0] / q[2]).reshape(uu.shape).astype(np.float32)
-    my = (q[1] / q[2]).reshape(uu.shape).astype(np.float32)
-    vals = cv2.remap(gray, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
-    return vals.reshape(cells, 3, cells, 3).mean(axis=(1, 3))
+    src = np.array([[0, 0], [cells, 0], [cells, cells], [0, cells]], dtype=np.float32)
+    H = cv2.getPerspectiveTransform(src, np.asarray(corners, dtype=np.float32))
+    k = _SUB * cells
+    pts = cv2.perspectiveTransform(_cell_grid(cells, margin), H).reshape(k, k, 2).astype(np.float32)
+    vals = cv2.remap(gray, pts[..., 0], pts[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    return vals.astype(np.float64).reshape(cells, _SUB, cells, _SUB).mean(axis=(1, 3))
 
 
 def cell_levels(gray: np.ndarray, corners: np.ndarray, expected: np.ndarray) -> Tuple[float, float]:
@@ -419,21 +441,31 @@ def decode_margin(gray: np.ndarray, corners: np.ndarray, expected: np.ndarray) -
     return cell_levels(gray, corners, expected)[0]
 
 
+#: a worst data cell misfitting by at most this many times the whole marker's misfit is blur or
+#: noise, not a look-alike (``DetectorConfig.max_cell_misfit``)
+CELL_SPREAD = 2.0
+
 #: contrast (grey levels) at and above which contrast does not lower the quality score
 FULL_CONTRAST = 40.0
+
+
+#: worst-cell misfits up to this are blur and noise and cost the score nothing; at
+#: ``FIT_NONE`` the template does not fit at all
+FIT_CLEAN, FIT_NONE = 0.1, 0.4
 
 
 def quality(margin: float, contrast: float, fit_residual: Optional[float]) -> float:
     """The detection score: the weakest of three signs, each on 0..1.
 
     - the decode margin (:func:`decode_margin`);
-    - the template fit, ``1 - 2 * fit_residual`` (a residual of half the contrast is no fit);
+    - the template fit: 1 for a worst-cell misfit (``fit_residual``) up to ``FIT_CLEAN``,
+      falling linearly to 0 at ``FIT_NONE``;
     - the contrast, ``contrast / FULL_CONTRAST``: a marker in deep shadow reads, but its cells
       are only a few noise levels apart.
     """
     signs = [margin, contrast / FULL_CONTRAST]
     if fit_residual is not None:
-        signs.append(1.0 - 2.0 * fit_residual)
+        signs.append(1.0 - max(0.0, fit_residual - FIT_CLEAN) / (FIT_NONE - FIT_CLEAN))
     return float(np.clip(min(signs), 0.0, 1.0))
 
 
@@ -466,11 +498,6 @@ class Detector:
         self._params = to_opencv_parameters(self.config)
         self._detector = cv2.aruco.ArucoDetector(self._dictionary, self._params)
         self._border_bits = int(self._params.markerBorderBits)
-        self._extra_detector = None
-        if self.config.second_look:
-            from .second_look import extra_parameters
-
-            self._extra_detector = cv2.aruco.ArucoDetector(self._dictionary, extra_parameters(self._params))
 
     def detect(self, gray: np.ndarray, image: str = "") -> ImageResult:
         """Detect markers in an 8-bit grayscale array; ``image`` names it in results."""
@@ -479,12 +506,12 @@ class Detector:
             raise ValueError(f"expected an 8-bit grayscale image, got shape {gray.shape} dtype {gray.dtype}")
         raw_corners, raw_ids, rejected = self._detector.detectMarkers(gray)
         corner_list, id_list = _normalise_output(raw_corners, raw_ids)
-        reads = list(zip(corner_list, id_list))
+        found = [d for d in (self.measure(gray, quad, marker_id, image) for quad, marker_id in zip(corner_list, id_list))
+                 if d is not None]
         if self.config.second_look:
             from .second_look import look_again
 
-            reads += look_again(gray, self, corner_list, _normalise_rejected(rejected))
-        found = [d for d in (self.measure(gray, quad, marker_id, image) for quad, marker_id in reads) if d is not None]
+            found += look_again(gray, self, found, _normalise_rejected(rejected), image)
         detections, problems = resolve_duplicates(found, image)
         height, width = gray.shape
         return ImageResult(path=image, width=width, height=height, detections=detections, problems=problems)
@@ -492,15 +519,25 @@ class Detector:
     def expected_cells(self, marker_id: int) -> np.ndarray:
         return dictionaries.marker_cells(self.config.dictionary, marker_id, self._border_bits)
 
-    def measure(self, gray: np.ndarray, quad: np.ndarray, marker_id: int, image: str = "") -> Optional[MarkerDetection]:
-        """Refine (if configured) and score one read; None when it fails the decode margin."""
+    def measure(self, gray: np.ndarray, quad: np.ndarray, marker_id: int, image: str = "",
+                require_fit: Optional[float] = None) -> Optional[MarkerDetection]:
+        """Refine (if configured) and score one read; None when it fails the decode margin, or
+        when ``require_fit`` is given and the template does not align with at most that residual."""
         expected = self.expected_cells(marker_id)
         fit_residual = None
-        if self.config.align_template:
-            alignment = align_marker(gray, quad, expected)
+        if self.config.align_template or require_fit is not None:
+            alignment = align_marker(gray, quad, expected, border_bits=self._border_bits,
+                                     retry_corners=require_fit is None)
             quad = alignment.corners
-            if alignment.refined:
-                fit_residual = alignment.residual
+            if alignment.refined and math.isfinite(alignment.data_residual):
+                fit_residual = alignment.data_residual
+                misfit = self.config.max_cell_misfit
+                if misfit is not None and fit_residual > misfit and fit_residual > CELL_SPREAD * alignment.residual:
+                    logger.debug("%s: marker %d at (%.1f, %.1f) dropped: worst cell misfit %.2f > %.2f", image or "image",
+                                 marker_id, *quad_centre(quad), fit_residual, misfit)
+                    return None
+            if require_fit is not None and not (alignment.refined and alignment.residual <= require_fit):
+                return None
         margin, contrast = cell_levels(gray, quad, expected)
         minimum = self.config.min_decode_margin or 0.0
         if minimum > 0 and margin < minimum:

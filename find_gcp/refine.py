@@ -46,10 +46,12 @@ PHOTO_BLUR_PX = 0.8
 OUTLIER = 0.35
 #: an alignment that moves a corner further than this (cells) from OpenCV's is not trusted
 MAX_SHIFT_CELLS = 1.0
+#: an alignment this good has nothing lying on its quiet zone: no second, masked pass
+CLEAN_CORRELATION = 0.98
 #: ECC correlation below this is not a marker aligned
 MIN_CORRELATION = 0.7
 
-_CRITERIA = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 40, 1e-5)
+_CRITERIA = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 12, 1e-4)
 
 
 @dataclass(frozen=True)
@@ -68,6 +70,9 @@ class Alignment:
     residual: float
     #: fraction of quiet-zone pixels masked as occluded
     occluded: float
+    #: RMS misfit of the worst data cell (inside the border), fraction of ``contrast``: where ids
+    #: differ, so where a look-alike or a wrong id shows
+    data_residual: float = math.nan
 
 
 def _marker_to_template(p: int) -> np.ndarray:
@@ -77,9 +82,10 @@ def _marker_to_template(p: int) -> np.ndarray:
 
 
 @lru_cache(maxsize=512)
-def _template(cells_key: bytes, n: int, p: int, blur_key: int) -> Tuple[np.ndarray, np.ndarray]:
-    """(template 0..1 float32, quiet-zone strip mask uint8) for one cell pattern, ``p`` px per
-    cell and blur (sigma in template px x 100).
+def _template(cells_key: bytes, n: int, p: int, blur_key: int, border: int) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(template 0..1 float32, quiet-zone strip mask uint8, data-cell index per pixel (-1 outside
+    the data cells)) for one cell pattern, ``p`` px per cell, blur (sigma in template px x 100)
+    and border width in cells.
 
     Rendered 4x4 supersampled so cell edges are area-weighted like a camera's pixels.
     """
@@ -100,14 +106,20 @@ def _template(cells_key: bytes, n: int, p: int, blur_key: int) -> Tuple[np.ndarr
     centre_px = (np.arange(size) + 0.5) / p - QUIET_CELLS
     cu, cv_ = np.meshgrid(centre_px, centre_px)
     strip = ~((cu >= 0) & (cu < n) & (cv_ >= 0) & (cv_ < n))
-    return np.ascontiguousarray(template, dtype=np.float32), strip.astype(np.uint8)
+    inner = n - 2 * border
+    iu_c, iv_c = np.floor(cu).astype(np.int64) - border, np.floor(cv_).astype(np.int64) - border
+    in_data = (iu_c >= 0) & (iu_c < inner) & (iv_c >= 0) & (iv_c < inner)
+    data = np.where(in_data, iv_c * inner + iu_c, -1)  # data cell index of each pixel, -1 outside
+    return np.ascontiguousarray(template, dtype=np.float32), strip.astype(np.uint8), data
 
 
-def _photometric(crop: np.ndarray, template: np.ndarray, W: np.ndarray, keep: Optional[np.ndarray]):
+def _photometric(crop: np.ndarray, template: np.ndarray, W: np.ndarray, keep: Optional[np.ndarray],
+                 data: Optional[np.ndarray] = None):
     """Regress the photo (warped into template frame) on the template.
 
     Returns (contrast, residual fraction, per-template-pixel residual in contrast units, valid
-    mask) or None when too few template pixels land in the photo.
+    mask, residual fraction over the ``data`` pixels) or None when too few template pixels land
+    in the photo.
     """
     h, w = template.shape
     flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
@@ -116,15 +128,29 @@ def _photometric(crop: np.ndarray, template: np.ndarray, W: np.ndarray, keep: Op
     use = valid if keep is None else (valid & keep)
     if use.sum() < 0.5 * template.size:
         return None
-    t = template[use].astype(np.float64)
-    y = warped[use].astype(np.float64)
-    A = np.stack([np.ones_like(t), t], axis=1)
-    (black, contrast), *_ = np.linalg.lstsq(A, y, rcond=None)
+    # light falls off across a print in a shadow's edge: black and contrast vary linearly
+    rows, cols = np.mgrid[0:h, 0:w]
+    gx, gy = (cols - (w - 1) / 2) / w, (rows - (h - 1) / 2) / h
+    basis = np.stack([np.ones_like(gx), gx, gy, template, template * gx, template * gy], axis=-1)
+    coef, *_ = np.linalg.lstsq(basis[use], warped[use].astype(np.float64), rcond=None)
+    contrast = float(coef[3])
     if not contrast > 1.0:
         return None
-    resid = (warped - (black + contrast * template)) / contrast
+    local_contrast = np.maximum(coef[3] + coef[4] * gx + coef[5] * gy, 1.0)
+    resid = (warped - basis @ coef) / local_contrast
     fraction = float(np.sqrt(np.mean(np.square(resid[use]))))
-    return float(contrast), fraction, resid, valid
+    data_fraction = math.nan
+    if data is not None:
+        # the worst data cell: a look-alike's light patch misses the cell grid somewhere, while
+        # blur and noise spread a true marker's misfit over all cells alike
+        inside = use & (data >= 0)
+        labels = data[inside]
+        sums = np.bincount(labels, weights=np.square(resid[inside]))
+        counts = np.bincount(labels)
+        full = counts >= 4
+        if full.any():
+            data_fraction = float(np.sqrt((sums[full] / counts[full]).max()))
+    return float(contrast), fraction, resid, valid, data_fraction
 
 
 def _convex(q: np.ndarray) -> bool:
@@ -133,12 +159,15 @@ def _convex(q: np.ndarray) -> bool:
     return bool(np.all(cross > 0) or np.all(cross < 0))
 
 
-def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, blur_px: float = PHOTO_BLUR_PX) -> Alignment:
+def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, border_bits: int = 1,
+                 blur_px: float = PHOTO_BLUR_PX, retry_corners: bool = True) -> Alignment:
     """Refine a decoded marker's corners by aligning its ideal template (see the module text).
 
     ``corners`` are OpenCV's (4, 2) in the marker's own order, ``cells`` its boolean cell
     pattern with border (True = white) in the same orientation. Never raises for a marker that
     does not align: the result then carries OpenCV's corners with ``refined=False``.
+    ``retry_corners=False`` skips the retries with one corner completed (for rough quads that
+    are parallelograms already).
     """
     quad = np.asarray(corners, dtype=np.float64).reshape(4, 2)
     n = int(cells.shape[0])
@@ -149,7 +178,8 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bl
         return unrefined
     p = int(np.clip(round(cell_px), MIN_PX_PER_CELL, MAX_PX_PER_CELL))
     sigma_t = blur_px * p / cell_px
-    template, strip = _template(np.ascontiguousarray(cells, dtype=bool).tobytes(), n, p, int(round(sigma_t * 20)) * 5)
+    template, strip, data = _template(np.ascontiguousarray(cells, dtype=bool).tobytes(), n, p,
+                                      int(round(sigma_t * 2)) * 50, border_bits)
 
     # Crop around the marker with room for the quiet zone and the alignment to move.
     pad = (QUIET_CELLS + 1.0) * cell_px + 3
@@ -169,19 +199,19 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bl
     # OpenCV's polygon sometimes cuts or stretches one corner by a cell (a grey quiet zone, a
     # stone); if its quad does not align, each corner in turn is replaced by the parallelogram
     # completion of the other three.
-    starts = [local] + [_completed(local, k) for k in range(4)]
+    starts = [local] + ([_completed(local, k) for k in range(4)] if retry_corners else [])
     for k, start in enumerate(starts):
         run = _run_ecc(template, strip, crop, src, start, cell_px)
         if run is not None:
             W, correlation, occluded, keep = run
             if k:
                 logger.debug("marker aligned after replacing corner %d", k - 1)
-            fit = _photometric(crop, template, W, keep)
-            contrast, fraction = (fit[0], fit[1]) if fit is not None else (math.nan, math.nan)
+            fit = _photometric(crop, template, W, keep, data)
+            contrast, fraction, data_fraction = (fit[0], fit[1], fit[4]) if fit is not None else (math.nan,) * 3
             refined = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W).reshape(4, 2) + [c0, r0]
-            return Alignment(refined, True, correlation, contrast, fraction, occluded)
+            return Alignment(refined, True, correlation, contrast, fraction, occluded, data_fraction)
     W0 = cv2.getPerspectiveTransform(src.astype(np.float32), local.astype(np.float32))
-    return _measured(unrefined, crop, template, W0)
+    return _measured(unrefined, crop, template, W0, data)
 
 
 def _completed(quad: np.ndarray, k: int) -> np.ndarray:
@@ -205,10 +235,12 @@ def _run_ecc(template: np.ndarray, strip: np.ndarray, crop: np.ndarray, src: np.
         except cv2.error as exc:  # did not converge, or the warp left the crop
             logger.debug("marker alignment failed: %s", str(exc).strip().splitlines()[-1])
             return None
-        fit = _photometric(crop, template, W.astype(np.float64), None)
-        if fit is None or attempt == 1:
+        if attempt == 1 or correlation >= CLEAN_CORRELATION:
             break
-        _contrast, _fraction, resid, valid = fit
+        fit = _photometric(crop, template, W.astype(np.float64), None)
+        if fit is None:
+            break
+        resid, valid = fit[2], fit[3]
         bad = (np.abs(resid) > OUTLIER) & (strip > 0) & valid
         occluded = float(bad.sum()) / max(1, int(strip.sum()))
         if not bad.any():
@@ -230,9 +262,10 @@ def _run_ecc(template: np.ndarray, strip: np.ndarray, crop: np.ndarray, src: np.
     return W64, float(correlation), occluded, keep
 
 
-def _measured(unrefined: Alignment, crop: np.ndarray, template: np.ndarray, W0: np.ndarray) -> Alignment:
-    """OpenCV's corners, with contrast and residual measured there."""
-    fit = _photometric(crop, template, W0.astype(np.float64), None)
+def _measured(unrefined: Alignment, crop: np.ndarray, template: np.ndarray, W0: np.ndarray,
+              data: np.ndarray) -> Alignment:
+    """OpenCV's corners, with contrast and residuals measured there."""
+    fit = _photometric(crop, template, W0.astype(np.float64), None, data)
     if fit is None:
         return unrefined
-    return Alignment(unrefined.corners, False, math.nan, fit[0], fit[1], 0.0)
+    return Alignment(unrefined.corners, False, math.nan, fit[0], fit[1], 0.0, fit[4])

@@ -1,32 +1,37 @@
 """A second look for markers OpenCV's detector missed or could not decode.
 
 OpenCV finds candidate quads in adaptively thresholded copies of the photo (windows of 3, 13
-and 23 px by default), then reads each quad's bits by Otsu-thresholding its cells and rejects it
-when one border cell reads white or the bits match no id. Drone markers fail both steps:
+and 23 px by default), keeps the contours that simplify to 4 convex corners, and reads each
+quad's bits by Otsu-thresholding its cells; it rejects a quad when a border cell reads white or
+the bits match no id. Drone markers fail at each step:
 
-- a small marker on bright ground, or a grey print whose quiet zone merges with the soil, never
-  becomes a separate dark blob at any of the three windows; a window of 7 px, between OpenCV's
-  3 and 13, separates 10-20 px markers that the others merge or break;
-- a burnt print's black border is thinned by glare until a border cell's mean reads white; a
-  marker in a shadow's edge has cells on both sides of one global threshold.
+- a stone, a clod or a shoe lying on the quiet zone and touching the black border merges with
+  it: the contour is no longer a quadrilateral, so no quad exists to read;
+- a grey print on bright soil loses its quiet zone into the ground: the quad OpenCV outlines is
+  the marker *and* its quiet zone, whose outer ring reads light;
+- glare thins a burnt print's border until a border cell reads white; a shadow's edge puts the
+  cells of one marker on both sides of one threshold.
 
-So, when ``DetectorConfig.second_look`` is on:
+So, when ``DetectorConfig.second_look`` is on, after the first pass:
 
-1. one more detection pass with a single threshold window (:data:`EXTRA_WINDOW_PX`), keeping
-   markers the first pass did not find (about a third of the first pass's time);
-2. every quad either pass rejected is read again, here: the middle of each cell is sampled
-   (:func:`find_gcp.detect.sample_cells`), the cells are split into dark and light by the
-   largest gap in their sorted values, the border must be dark, and the inner bits must equal
-   an id of the dictionary exactly (in one of its four turns). No error correction: in the
-   3x3 set one misread cell is another id.
+1. every quad OpenCV rejected is read again here (:func:`read_quad`): the middle of each cell
+   is sampled, the cells are split into dark and light at the largest gap of their sorted
+   values, the border must be dark and the inner bits must equal one id exactly, in one of its
+   four turns -- no error correction, since in the 3x3 set one misread cell is another id. A
+   quad whose outer ring reads light is read again shrunk towards its centre (:data:`SHRINK`);
+2. dark blobs that hold light holes (a marker's white cells) are found in one more threshold
+   of the photo (:func:`marker_blobs`), whatever their outline; their outlines' long straight
+   runs give candidate quads (:func:`outline_quads`), which are read the same way.
 
-Whatever is found here goes through the same alignment and decode-margin check as OpenCV's
-reads (``Detector.measure``), so it meets the same bar for false ids.
+A read from the second look counts only when the marker's template then aligns to the photo
+(``find_gcp.refine``, with the stone masked out) with a residual of at most
+:data:`MAX_FIT_RESIDUAL`, and it meets the same decode-margin bar as OpenCV's reads.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 from functools import lru_cache
 from typing import TYPE_CHECKING, List, Optional, Sequence, Tuple
 
@@ -34,33 +39,21 @@ import cv2
 import numpy as np
 
 from . import dictionaries
+from .types import MarkerDetection
 
 if TYPE_CHECKING:  # pragma: no cover
     from .detect import Detector
 
 logger = logging.getLogger(__name__)
 
-#: the extra pass's adaptive threshold window, pixels
-EXTRA_WINDOW_PX = 7
 #: rejected quads smaller than this (side, pixels) carry too few pixels per cell to read
 MIN_SIDE_PX = 6.0
 #: the dark/light split must be at least this wide (grey levels) to read any bit
 MIN_GAP = 12.0
-
-
-def extra_parameters(params: "cv2.aruco.DetectorParameters") -> "cv2.aruco.DetectorParameters":
-    """The first pass's parameters with a single threshold window of :data:`EXTRA_WINDOW_PX`."""
-    extra = cv2.aruco.DetectorParameters()
-    for name in dir(params):
-        if not name.startswith("_") and not callable(getattr(params, name)):
-            try:
-                setattr(extra, name, getattr(params, name))
-            except (AttributeError, TypeError):  # read-only in some versions
-                pass
-    extra.adaptiveThreshWinSizeMin = EXTRA_WINDOW_PX
-    extra.adaptiveThreshWinSizeMax = EXTRA_WINDOW_PX
-    extra.adaptiveThreshWinSizeStep = 10
-    return extra
+#: a second-look read must align with at most this residual (fraction of its contrast)
+MAX_FIT_RESIDUAL = 0.15
+#: candidate quads tried per blob
+MAX_QUADS_PER_BLOB = 6
 
 
 @lru_cache(maxsize=64)
@@ -90,6 +83,9 @@ def read_quad(gray: np.ndarray, quad: np.ndarray, dictionary: str, border_bits: 
     read again shrunk towards its centre (:data:`SHRINK`).
     """
     quad = np.asarray(quad, dtype=np.float64).reshape(4, 2)
+    d1, d2 = quad[1] - quad[0], quad[2] - quad[1]
+    if d1[0] * d2[1] - d1[1] * d2[0] < 0:  # counter-clockwise on screen: the marker seen mirrored
+        quad = quad[[0, 3, 2, 1]]
     k = dictionaries.info(dictionary).marker_size
     n = k + 2 * border_bits
     read, ring_light, _ = _read_cells(gray, quad, dictionary, n, border_bits)
@@ -135,41 +131,180 @@ def _read_cells(gray: np.ndarray, quad: np.ndarray, dictionary: str, n: int,
 
 
 def _near(quad: np.ndarray, found: Sequence[np.ndarray]) -> bool:
-    """True when ``quad``'s centre lies inside (or within half a side of) a marker already found."""
-    c = quad.mean(axis=0)
-    for f in found:
-        side = float(np.mean(np.linalg.norm(f - np.roll(f, -1, axis=0), axis=1)))
-        if np.linalg.norm(f.mean(axis=0) - c) < 0.75 * side:
-            return True
-    return False
+    """True when ``quad``'s centre lies within 0.75 side of the centre of a marker already found."""
+    if not found:
+        return False
+    q = np.asarray(found, dtype=np.float64)  # (k, 4, 2)
+    centres = q.mean(axis=1)
+    sides = np.linalg.norm(q - np.roll(q, -1, axis=1), axis=2).mean(axis=1)
+    d = np.linalg.norm(centres - np.asarray(quad, dtype=np.float64).reshape(-1, 2).mean(axis=0), axis=1)
+    return bool(np.any(d < 0.75 * sides))
 
 
 def _side(quad: np.ndarray) -> float:
-    return float(np.mean(np.linalg.norm(quad - np.roll(quad, -1, axis=0), axis=1)))
+    (a, b), (c, d), (e, f), (g, h) = quad.tolist()
+    return (math.hypot(c - a, d - b) + math.hypot(e - c, f - d) + math.hypot(g - e, h - f) + math.hypot(a - g, b - h)) / 4
 
 
-def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[np.ndarray],
-               rejected: Sequence[np.ndarray]) -> List[Tuple[np.ndarray, int]]:
-    """Reads (corners, id) the first pass missed; see the module text."""
-    from .detect import _normalise_output
+#: adaptive threshold window (px) and constant (grey levels below the local mean) of the blob
+#: pass: small enough that ground next to a print stays light, so a marker's blob ends at its
+#: quiet zone or at whatever lies on it
+BLOB_WINDOW_PX = 15
+BLOB_CONSTANT = 15
+#: blob bounding boxes considered, pixels (a marker with a stone on it is up to ~2x its side)
+BLOB_MIN_PX, BLOB_MAX_PX = 7, 150
+#: blobs smaller than this (half-resolution pixels) are left to the full-resolution pass
+HALF_MIN_PX = 12
+#: a hole must span at least this fraction of its blob (a 3x3 marker's cell is 1/5 of its side,
+#: and a stone can double the blob)
+HOLE_FRACTION = 0.08
+#: a blob's area over its convex hull's: a marker with a stone on it is still mostly convex
+MIN_SOLIDITY = 0.5
+#: a blob's box must hold ink and paper: its 5th and 90th percentiles at least this many grey
+#: levels apart, and the 5th at most this fraction of the 90th (black print reflects a fifth of
+#: what even a grey print does, in sun or shade alike; dark ground patches reflect half)
+MIN_BLOB_CONTRAST = 45
+MAX_INK_RATIO = 0.35
 
-    known = [np.asarray(q, dtype=np.float64).reshape(4, 2) for q in found]
-    new: List[Tuple[np.ndarray, int]] = []
-    corners, ids, rejected_extra = detector._extra_detector.detectMarkers(gray)
-    for quad, marker_id in zip(*_normalise_output(corners, ids)):
-        if not _near(quad, known):
-            new.append((quad, marker_id))
-            known.append(quad)
+
+def marker_blobs(gray: np.ndarray) -> List[np.ndarray]:
+    """Outlines (contours, full-resolution pixels) of dark blobs that hold light holes: markers,
+    whole or merged with whatever touches them (a stone on the quiet zone), found without any
+    quad test.
+
+    The photo is thresholded (adaptive, :data:`BLOB_WINDOW_PX`) at full resolution and at half
+    resolution (where the window spans twice the ground, for markers whose cells are wider than
+    a full-resolution window); contours are traced with their holes (``RETR_CCOMP``). A
+    marker's white cells are holes of its dark blob, a sizeable fraction of the blob; ground
+    texture rarely has such holes at a marker's scale, so only a few blobs reach Python.
+    """
+    outlines = _blobs(gray, 1.0, BLOB_MIN_PX)
+    half = cv2.resize(gray, (gray.shape[1] // 2, gray.shape[0] // 2), interpolation=cv2.INTER_AREA)
+    for outline in _blobs(half, 2.0, HALF_MIN_PX):
+        outlines.append(outline * 2.0 + 0.5)  # half-resolution pixel centres to full resolution
+    return outlines
+
+
+def _blobs(gray: np.ndarray, scale: float, min_px: float) -> List[np.ndarray]:
+    """:func:`marker_blobs` at one resolution; outlines in that resolution's pixels."""
+    dark = cv2.adaptiveThreshold(gray, 1, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY_INV, BLOB_WINDOW_PX,
+                                 BLOB_CONSTANT)
+    contours, hierarchy = cv2.findContours(dark, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
+    if hierarchy is None:
+        return []
+    parent = hierarchy.reshape(-1, 4)[:, 3]
+    holes = np.flatnonzero(parent >= 0)
+    # blobs with holes, of a plausible size, then the biggest hole of each
+    candidates = {}
+    for owner in np.unique(parent[holes]).tolist():
+        x, y, w, h = cv2.boundingRect(contours[owner])
+        size = max(w, h)
+        if min_px <= size and size * scale <= BLOB_MAX_PX and size <= 3 * min(w, h):
+            candidates[owner] = (x, y, w, h)
+    biggest: dict = {}
+    for hole in holes[np.isin(parent[holes], list(candidates))].tolist():
+        _, _, w, h = cv2.boundingRect(contours[hole])
+        owner = int(parent[hole])
+        biggest[owner] = max(biggest.get(owner, 0), w, h)
+    kept = []
+    for owner, hole in biggest.items():
+        outer = contours[owner]
+        x, y, w, h = candidates[owner]
+        if hole < HOLE_FRACTION * max(w, h):
+            continue
+        hull = cv2.contourArea(cv2.convexHull(outer))
+        if hull <= 0 or cv2.contourArea(outer) < MIN_SOLIDITY * hull:
+            continue
+        box = gray[y:y + h, x:x + w].reshape(-1)
+        k5, k90 = (box.size - 1) * 5 // 100, (box.size - 1) * 90 // 100
+        ink, paper = (float(v) for v in np.partition(box, (k5, k90))[[k5, k90]])
+        if paper - ink < MIN_BLOB_CONTRAST or ink > MAX_INK_RATIO * paper:
+            continue
+        kept.append(outer.reshape(-1, 2).astype(np.float64))
+    return kept
+
+
+def outline_quads(outline: np.ndarray) -> List[np.ndarray]:
+    """Candidate marker quads in a blob's outline, most likely first.
+
+    A clean outline simplifies to 4 corners. A marker merged with a stone does not, or only by
+    cutting through the stone, but most of its sides stay straight: each corner between two
+    long straight runs of the outline, at a plausible angle, spans a parallelogram with the
+    runs' far ends (and one with both runs as long as the longer, for a run shortened by the
+    stone). Alignment then makes the read exact, masking the stone.
+    """
+    contour = outline.astype(np.float32).reshape(-1, 1, 2)
+    perimeter = cv2.arcLength(contour, True)
+    quads: List[np.ndarray] = []
+    coarse = cv2.approxPolyDP(contour, 0.04 * perimeter, True).reshape(-1, 2).astype(np.float64)
+    if len(coarse) == 4 and cv2.isContourConvex(coarse.astype(np.float32).reshape(-1, 1, 2)):
+        quads.append(coarse)
+    fine = cv2.approxPolyDP(contour, max(1.0, 0.015 * perimeter), True).reshape(-1, 2).astype(np.float64)
+    m = len(fine)
+    if m < 4:
+        return quads
+    lengths = np.linalg.norm(np.roll(fine, -1, axis=0) - fine, axis=1)
+    runs = [i for i in range(m) if lengths[i] >= 0.45 * lengths.max()]  # edge i: fine[i] -> fine[i+1]
+    corners = []
+    for a, b in zip(runs, runs[1:] + runs[:1]):
+        if a == b:
+            continue
+        p0, p1 = fine[a], fine[(a + 1) % m]  # run a ends near the corner
+        q0, q1 = fine[b], fine[(b + 1) % m]  # run b starts near it
+        u, v = p1 - p0, q1 - q0
+        denom = u[0] * v[1] - u[1] * v[0]
+        cos = float(u @ v / (np.linalg.norm(u) * np.linalg.norm(v)))
+        if abs(denom) < 1e-9 or abs(cos) > 0.5:
+            continue
+        t = ((q0 - p0)[0] * v[1] - (q0 - p0)[1] * v[0]) / denom
+        x = p0 + t * u  # where the two runs' lines cross
+        la, lb = np.linalg.norm(p0 - x), np.linalg.norm(q1 - x)
+        if min(la, lb) <= 0 or max(la, lb) > 2.0 * min(la, lb):
+            continue
+        da, db = (p0 - x) / la, (q1 - x) / lb
+        corners.append((la + lb, x, da, db, la, lb))
+    for _, x, da, db, la, lb in sorted(corners, key=lambda c: -c[0]):
+        for sa, sb in {(la, lb), (max(la, lb), max(la, lb))}:
+            quads.append(np.array([x + sa * da, x, x + sb * db, x + sa * da + sb * db]))
+    return quads
+
+
+def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDetection],
+               rejected: Sequence[np.ndarray], image: str = "") -> List[MarkerDetection]:
+    """Markers the first pass missed, measured; see the module text.
+
+    A read here counts only when its template aligns (``Detector.measure`` with
+    ``require_fit``) with a residual of at most :data:`MAX_FIT_RESIDUAL`: these are quads
+    OpenCV did not accept, so they must prove themselves geometrically too.
+    """
+    known = [np.asarray(d.corners, dtype=np.float64) for d in found]
+    new: List[MarkerDetection] = []
+    dictionary, border_bits = detector.config.dictionary, detector._border_bits
+
+    def accept(quad: np.ndarray, marker_id: int) -> bool:
+        d = detector.measure(gray, quad, marker_id, image, require_fit=MAX_FIT_RESIDUAL)
+        if d is None or _near(np.asarray(d.corners), known):
+            return False
+        new.append(d)
+        known.append(np.asarray(d.corners, dtype=np.float64))
+        return True
+
     candidates = list(rejected)
-    if rejected_extra is not None:
-        candidates += [np.asarray(c, dtype=np.float64).reshape(4, 2) for c in rejected_extra]
     for quad in candidates:
         if _side(quad) < MIN_SIDE_PX or _near(quad, known):
             continue
-        read = read_quad(gray, quad, detector.config.dictionary, detector._border_bits)
+        read = read_quad(gray, quad, dictionary, border_bits)
         if read is not None:
-            new.append(read)
-            known.append(read[0])
+            accept(*read)
+    for outline in marker_blobs(gray):
+        if _near(outline, known):
+            continue
+        for quad in outline_quads(outline)[:MAX_QUADS_PER_BLOB]:
+            if _side(quad) < MIN_SIDE_PX:
+                continue
+            read = read_quad(gray, quad, dictionary, border_bits)
+            if read is not None and accept(*read):
+                break
     if new:
-        logger.debug("second look: %d more reads", len(new))
+        logger.debug("%s: second look found %d more markers", image or "image", len(new))
     return new

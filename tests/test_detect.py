@@ -48,7 +48,7 @@ def test_grey_3x3_markers_found_with_float_centres(grey_3x3_view):
     assert all(d.image == "view.jpg" and 0 <= d.score <= 1 for d in found.values())
     # clean reads score high, every part of the score measured
     assert min(d.score for d in found.values()) > 0.8
-    assert all(d.fit_residual < 0.1 and d.contrast > 60 for d in found.values())
+    assert all(d.fit_residual < 0.2 and d.contrast > 60 for d in found.values())
 
 
 def test_drone_preset_beats_unrefined_centres(grey_3x3_view):

@@ -79,3 +79,72 @@ def test_sample_flight_every_visible_marker_found_only_with_the_second_look(samp
             assert np.hypot(found[marker_id].col - centre[0], found[marker_id].row - centre[1]) < 0.1
         missed_without += len(set(truth) - {d.marker_id for d in without.detect(gray).detections})
     assert missed_without >= 3
+
+
+def _scene(seed, *, stones=False, lookalikes=0, n_markers=6, side_px=(22, 34)):
+    """A nadir photo of grey and white 3x3 markers, optionally stones on their quiet zones and
+    look-alikes of every kind on the ground."""
+    from find_gcp.synthetic.camera import Camera
+    from find_gcp.synthetic.clutter import LOOKALIKE_KINDS, Stone, random_lookalike
+    from find_gcp.synthetic.markers import MarkerSpec
+    from find_gcp.synthetic.scene import render_view
+
+    rng = np.random.default_rng(seed)
+    cam = Camera.nadir(1000, 750, focal_px=1000, x=0, y=0, altitude=40)
+    gsd = 40 / 1000
+    specs, occluders, fakes = [], [], []
+    for k in range(n_markers):
+        side = float(rng.uniform(*side_px)) * gsd
+        x, y = -15 + (k % 3) * 15, -7 + (k // 3) * 14
+        grey = k % 2 == 0
+        spec = MarkerSpec(k, x, y, side_m=side, rotation_deg=float(rng.uniform(0, 360)), dictionary="DICT_3X3_32",
+                          white=95.0 if grey else 235.0, quiet_zone_cells=2.0 if grey else 1.0)
+        specs.append(spec)
+        if stones:
+            # a stone on the quiet zone, touching the black border, on one side
+            a = rng.uniform(0, 2 * np.pi)
+            r = side / 2 + side / 5 * (1.0 if not grey else 1.5)
+            occluders.append(Stone(x + r * np.cos(a), y + r * np.sin(a), radius_m=side / 4, seed=k))
+    for k in range(lookalikes):
+        x, y = -18 + (k % 5) * 9, 13 - (k // 5) * 26
+        fakes.append(random_lookalike(rng, x, y, float(rng.uniform(*side_px)) * gsd,
+                                      kind=LOOKALIKE_KINDS[k % len(LOOKALIKE_KINDS)]))
+    view = render_view(cam, specs, seed=seed, occluders=occluders, lookalikes=fakes,
+                       effects=Effects(blur_sigma=0.6, noise_sigma=2.0, jpeg_quality=90))
+    return cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY), view
+
+
+def _matches(detections, view):
+    truth = {m.marker_id: m for m in view.visible_markers()}
+    good = [d for d in detections if d.marker_id in truth
+            and np.hypot(d.col - truth[d.marker_id].centre[0], d.row - truth[d.marker_id].centre[1]) < 0.2]
+    return good, [d for d in detections if d not in good]
+
+
+def test_stones_on_the_quiet_zone_do_not_hide_markers():
+    drone = Detector(build_config(dictionary=99))
+    plain = Detector(build_config(dictionary=99, overrides={"secondLook": False}))
+    found = missed_plain = total = 0
+    for seed in (1, 2, 3):
+        gray, view = _scene(seed, stones=True)
+        good, false = _matches(drone.detect(gray).detections, view)
+        assert not false
+        found += len(good)
+        total += len(view.visible_markers())
+        missed_plain += len(view.visible_markers()) - len(_matches(plain.detect(gray).detections, view)[0])
+    assert found == total, (found, total)
+    assert missed_plain >= 8  # the stones do break OpenCV's quads
+
+
+def test_lookalikes_give_no_ids_but_do_without_the_bars():
+    strict = Detector(build_config(dictionary=99))
+    loose = Detector(build_config(dictionary=99, overrides={"minDecodeMargin": 0, "maxCellMisfit": 99}))
+    false_strict = false_loose = 0
+    for seed in (4, 5, 6, 7):
+        gray, view = _scene(seed, lookalikes=10, n_markers=3)
+        good, false = _matches(strict.detect(gray).detections, view)
+        assert len(good) == len(view.visible_markers())
+        false_strict += len(false)
+        false_loose += len(_matches(loose.detect(gray).detections, view)[1])
+    assert false_strict == 0
+    assert false_loose >= 3  # the look-alikes do read as ids: the bars are what stops them

@@ -58,6 +58,8 @@ FIND_GCP_SWITCHES = (
 OWN_FLAGS = (
     ("--min-margin", "minDecodeMargin", float,
      "drop reads whose decode margin (0..1) is below this; guards the 3x3 set against misread ids"),
+    ("--max-misfit", "maxCellMisfit", float,
+     "drop reads whose worst data cell misfits the aligned marker by more than this fraction of the contrast"),
 )
 OWN_SWITCHES = (
     (("--no-align",), "alignTemplate", False, "keep OpenCV's corners: no template alignment (sub-pixel centres)"),
