@@ -103,8 +103,8 @@ class DetectorConfig:
     #: reads below it are dropped as possible misreads
     min_decode_margin: Optional[float] = None
     #: largest misfit of the worst data cell against the aligned template (fraction of the
-    #: contrast) a read may have, unless it is at most twice the whole marker's misfit (blur and
-    #: noise misfit every cell alike; a look-alike's light patch misses the cell grid somewhere)
+    #: contrast) a read may have: a look-alike's light patch misses the cell grid somewhere, a
+    #: true marker's cells fit (a shadow's edge across the print is allowed for, ``find_gcp.refine``)
     max_cell_misfit: Optional[float] = None
     #: look again, locally, at quads OpenCV could not decode and at small dark blobs it did
     #: not see as quads (``find_gcp.second_look``)
@@ -250,10 +250,11 @@ PRESETS: Dict[str, Dict[str, Any]] = {
         "align_template": True,
         # false ids: in the 3x3 set most ids are one cell apart, and a quarter of all 3x3 patterns
         # are some id, so a misread cell or a dark square with a light patch (a look-alike) reads
-        # as a marker. A read must clear both bars; on bench/detect_strata.py they drop 70 of 73
-        # false reads and 2.6 % of true ones (mostly markers crossed by a shadow's edge).
+        # as a marker. A read must clear both bars; on bench/detect_strata.py they cut false reads
+        # from 74 to 5 in 160 photos for 1.5 % of true ones (0.25 lets 8 through, 0.20 loses
+        # 12-16 px markers).
         "min_decode_margin": 0.05,
-        "max_cell_misfit": 0.25,
+        "max_cell_misfit": 0.22,
         # markers OpenCV misses (small on bright ground, grey quiet zone merged with soil) or
         # cannot decode (burnt border, shadow edge) get a second look (find_gcp.second_look)
         "second_look": True,
@@ -441,10 +442,6 @@ def decode_margin(gray: np.ndarray, corners: np.ndarray, expected: np.ndarray) -
     return cell_levels(gray, corners, expected)[0]
 
 
-#: a worst data cell misfitting by at most this many times the whole marker's misfit is blur or
-#: noise, not a look-alike (``DetectorConfig.max_cell_misfit``)
-CELL_SPREAD = 2.0
-
 #: contrast (grey levels) at and above which contrast does not lower the quality score
 FULL_CONTRAST = 40.0
 
@@ -527,12 +524,13 @@ class Detector:
         fit_residual = None
         if self.config.align_template or require_fit is not None:
             alignment = align_marker(gray, quad, expected, border_bits=self._border_bits,
-                                     retry_corners=require_fit is None)
+                                     retry_corners=require_fit is None,
+                                     misfit_bar=self.config.max_cell_misfit if require_fit is None else None)
             quad = alignment.corners
             if alignment.refined and math.isfinite(alignment.data_residual):
                 fit_residual = alignment.data_residual
                 misfit = self.config.max_cell_misfit
-                if misfit is not None and fit_residual > misfit and fit_residual > CELL_SPREAD * alignment.residual:
+                if misfit is not None and fit_residual > misfit:
                     logger.debug("%s: marker %d at (%.1f, %.1f) dropped: worst cell misfit %.2f > %.2f", image or "image",
                                  marker_id, *quad_centre(quad), fit_residual, misfit)
                     return None

@@ -26,7 +26,7 @@ import logging
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Optional, Tuple
+from typing import List, Optional, Tuple
 
 import cv2
 import numpy as np
@@ -113,13 +113,22 @@ def _template(cells_key: bytes, n: int, p: int, blur_key: int, border: int) -> T
     return np.ascontiguousarray(template, dtype=np.float32), strip.astype(np.uint8), data
 
 
-def _photometric(crop: np.ndarray, template: np.ndarray, W: np.ndarray, keep: Optional[np.ndarray],
-                 data: Optional[np.ndarray] = None):
-    """Regress the photo (warped into template frame) on the template.
+def _light_basis(h: int, w: int) -> List[np.ndarray]:
+    """Light that falls off linearly across the print (a shadow's soft edge, vignetting)."""
+    rows, cols = np.mgrid[0:h, 0:w]
+    gx, gy = (cols - (w - 1) / 2) / w, (rows - (h - 1) / 2) / h
+    return [np.ones_like(gx), gx, gy]
 
-    Returns (contrast, residual fraction, per-template-pixel residual in contrast units, valid
-    mask, residual fraction over the ``data`` pixels) or None when too few template pixels land
-    in the photo.
+
+def _photometric(crop: np.ndarray, template: np.ndarray, W: np.ndarray, keep: Optional[np.ndarray],
+                 data: Optional[np.ndarray] = None, light: Optional[List[np.ndarray]] = None):
+    """Regress the photo (warped into template frame) on the template under a light model:
+    ``photo = sum(a_i L_i) + template * sum(b_i L_i)`` for the light factors ``L_i``
+    (default :func:`_light_basis`), so black level and contrast may vary across the print.
+
+    Returns (contrast at the centre, residual fraction, per-template-pixel residual in local
+    contrast units, valid mask, worst data cell's residual fraction) or None when too few
+    template pixels land in the photo.
     """
     h, w = template.shape
     flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
@@ -128,29 +137,58 @@ def _photometric(crop: np.ndarray, template: np.ndarray, W: np.ndarray, keep: Op
     use = valid if keep is None else (valid & keep)
     if use.sum() < 0.5 * template.size:
         return None
-    # light falls off across a print in a shadow's edge: black and contrast vary linearly
-    rows, cols = np.mgrid[0:h, 0:w]
-    gx, gy = (cols - (w - 1) / 2) / w, (rows - (h - 1) / 2) / h
-    basis = np.stack([np.ones_like(gx), gx, gy, template, template * gx, template * gy], axis=-1)
+    light = light if light is not None else _light_basis(h, w)
+    basis = np.stack(light + [template * f for f in light], axis=-1)
     coef, *_ = np.linalg.lstsq(basis[use], warped[use].astype(np.float64), rcond=None)
-    contrast = float(coef[3])
+    k = len(light)
+    local_contrast = sum(c * f for c, f in zip(coef[k:], light))
+    contrast = float(local_contrast[h // 2, w // 2])
     if not contrast > 1.0:
         return None
-    local_contrast = np.maximum(coef[3] + coef[4] * gx + coef[5] * gy, 1.0)
-    resid = (warped - basis @ coef) / local_contrast
+    resid = (warped - basis @ coef) / np.maximum(local_contrast, 1.0)
     fraction = float(np.sqrt(np.mean(np.square(resid[use]))))
-    data_fraction = math.nan
-    if data is not None:
-        # the worst data cell: a look-alike's light patch misses the cell grid somewhere, while
-        # blur and noise spread a true marker's misfit over all cells alike
-        inside = use & (data >= 0)
-        labels = data[inside]
-        sums = np.bincount(labels, weights=np.square(resid[inside]))
-        counts = np.bincount(labels)
-        full = counts >= 4
-        if full.any():
-            data_fraction = float(np.sqrt((sums[full] / counts[full]).max()))
-    return float(contrast), fraction, resid, valid, data_fraction
+    return contrast, fraction, resid, valid, _worst_cell(resid, use, data)
+
+
+def _worst_cell(resid: np.ndarray, use: np.ndarray, data: Optional[np.ndarray]) -> float:
+    """RMS residual of the worst data cell: a look-alike's light patch misses the cell grid
+    somewhere, while blur and noise spread a true marker's misfit over all cells alike."""
+    if data is None:
+        return math.nan
+    inside = use & (data >= 0)
+    labels = data[inside]
+    sums = np.bincount(labels, weights=np.square(resid[inside]))
+    counts = np.bincount(labels)
+    full = counts >= 4
+    return float(np.sqrt((sums[full] / counts[full]).max())) if full.any() else math.nan
+
+
+def _shadow_steps(h: int, w: int, n_cells: float) -> List[np.ndarray]:
+    """Soft straight light steps across the template (a pole's or a person's shadow edge), about
+    a cell wide, at 8 directions and 7 offsets."""
+    rows, cols = np.mgrid[0:h, 0:w]
+    gx, gy = (cols - (w - 1) / 2) / w, (rows - (h - 1) / 2) / h
+    soft = 1.0 / n_cells
+    steps = []
+    for angle in np.radians(np.arange(0, 180, 22.5)):
+        along = gx * math.cos(angle) + gy * math.sin(angle)
+        for offset in np.linspace(-0.36, 0.36, 7):
+            steps.append(np.clip((along - offset) / soft + 0.5, 0.0, 1.0))
+    return steps
+
+
+def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndarray, keep: Optional[np.ndarray],
+                      data: np.ndarray) -> float:
+    """The worst data cell's misfit when the light may also step across the print along a
+    straight, soft edge (a pole's or a person's shadow): the smallest over :func:`_shadow_steps`."""
+    h, w = template.shape
+    base = _light_basis(h, w)
+    best = math.inf
+    for step in _shadow_steps(h, w, n + 2 * QUIET_CELLS):
+        fit = _photometric(crop, template, W, keep, data, base + [step])
+        if fit is not None:
+            best = min(best, fit[4])
+    return best
 
 
 def _convex(q: np.ndarray) -> bool:
@@ -160,14 +198,17 @@ def _convex(q: np.ndarray) -> bool:
 
 
 def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, border_bits: int = 1,
-                 blur_px: float = PHOTO_BLUR_PX, retry_corners: bool = True) -> Alignment:
+                 blur_px: float = PHOTO_BLUR_PX, retry_corners: bool = True,
+                 misfit_bar: Optional[float] = None) -> Alignment:
     """Refine a decoded marker's corners by aligning its ideal template (see the module text).
 
     ``corners`` are OpenCV's (4, 2) in the marker's own order, ``cells`` its boolean cell
     pattern with border (True = white) in the same orientation. Never raises for a marker that
     does not align: the result then carries OpenCV's corners with ``refined=False``.
     ``retry_corners=False`` skips the retries with one corner completed (for rough quads that
-    are parallelograms already).
+    are parallelograms already). When the worst data cell misfits by more than ``misfit_bar``,
+    the misfit is measured again with a shadow's edge across the print, and the smaller is kept
+    (``data_residual``): a shadow explains a true marker's misfit.
     """
     quad = np.asarray(corners, dtype=np.float64).reshape(4, 2)
     n = int(cells.shape[0])
@@ -208,6 +249,8 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
                 logger.debug("marker aligned after replacing corner %d", k - 1)
             fit = _photometric(crop, template, W, keep, data)
             contrast, fraction, data_fraction = (fit[0], fit[1], fit[4]) if fit is not None else (math.nan,) * 3
+            if misfit_bar is not None and data_fraction > misfit_bar:
+                data_fraction = min(data_fraction, _shadow_explained(crop, n, template, W, keep, data))
             refined = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W).reshape(4, 2) + [c0, r0]
             return Alignment(refined, True, correlation, contrast, fraction, occluded, data_fraction)
     W0 = cv2.getPerspectiveTransform(src.astype(np.float32), local.astype(np.float32))
