@@ -502,6 +502,9 @@ def report(scenes: Sequence[Scene], scores: Dict[str, Score], times: Dict[str, f
     for lo, hi in SIDE_BINS:
         mask = [_bin(t.side_px) == f"{lo}-{hi} px" for t in truths]
         _line(f"RMS side {lo}-{hi} px", rms(base, mask), rms(ours, mask))
+    for shadow in ("none", "in shadow", "edge across"):
+        mask = [t.shadow == shadow for t in truths]
+        _line(f"RMS shadow {shadow}", rms(base, mask), rms(ours, mask))
 
     total_mp = len(scenes) * mp
     ms = {n: 1000 * t / total_mp for n, t in times.items()}

@@ -92,3 +92,26 @@ def test_wrong_id_does_not_align():
     wrong = align_marker(img, np.asarray(truth.corners), marker_cells("DICT_3X3_32", 15))
     assert right.residual < 0.1
     assert not wrong.refined or wrong.residual > 2 * right.residual
+
+
+def test_a_shadow_edge_across_the_print_is_not_taken_for_a_look_alike():
+    from find_gcp.synthetic.effects import Shadow
+
+    worst_plain, worst_shadow = [], []
+    for k in range(4):
+        shadow = Shadow(col=60.0 + 3 * k, row=60.0 - 2 * k, angle_deg=25.0 + 40 * k, darkness=0.4, softness_px=3.0)
+        view = render_marker_patch(30, (60.2, 59.7), size=(120, 120), marker_id=4 + k, dictionary="DICT_3X3_32",
+                                   rotation_deg=15 * k, white=95.0, quiet_zone_cells=2.0, background="textured",
+                                   effects=Effects(blur_sigma=0.7, noise_sigma=2.0, shadows=(shadow,)), seed=k)
+        img = cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY)
+        truth = view.markers[0]
+        cells = marker_cells("DICT_3X3_32", truth.marker_id)
+        plain = align_marker(img, np.asarray(truth.corners), cells)
+        allowed = align_marker(img, np.asarray(truth.corners), cells, misfit_bar=0.0)
+        # (the centre is not asserted: a shadow's edge pulls the alignment by up to a pixel, since
+        # ECC corrects light for the print as a whole; a known limit, see bench/detect_strata.py)
+        worst_plain.append(plain.data_residual)
+        worst_shadow.append(allowed.data_residual)
+    # a linear light model leaves the step's misfit in the cells it crosses; the step model takes it
+    assert max(worst_shadow) < 0.22 < max(worst_plain)
+    assert all(s <= p for s, p in zip(worst_shadow, worst_plain))
