@@ -375,8 +375,9 @@ def quad_centre(corners: np.ndarray) -> Tuple[float, float]:
 
 
 def mean_side(corners: np.ndarray) -> float:
-    c = np.asarray(corners, dtype=np.float64)
-    return float(np.mean(np.linalg.norm(c - np.roll(c, -1, axis=0), axis=1)))
+    """Mean side length of a quadrilateral, pixels (plain floats: called for every candidate)."""
+    (a, b), (c, d), (e, f), (g, h) = np.asarray(corners, dtype=np.float64).reshape(4, 2).tolist()
+    return (math.hypot(c - a, d - b) + math.hypot(e - c, f - d) + math.hypot(g - e, h - f) + math.hypot(a - g, b - h)) / 4
 
 
 #: sub-samples per cell along each axis; an even count, so none falls on a cell's middle line,

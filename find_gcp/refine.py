@@ -10,8 +10,16 @@ coefficient (Evangelidis & Psarakis 2008, ``cv2.findTransformECC``). ECC is inva
 brightness and contrast, so grey prints, shadow and burnt whites need no level estimates.
 
 The fit is then measured photometrically: the photo, warped into the template's frame, is
-regressed on the template (``photo = black + contrast * template``), which gives the contrast
-in grey levels and the RMS residual as a fraction of that contrast.
+regressed on the template (``photo = black + contrast * template``, both allowed to vary
+linearly across the print), which gives the contrast in grey levels, the RMS residual as a
+fraction of that contrast, and the residual of the worst data cell: a look-alike (a dark square
+with a light patch that happens to read as an id) misfits some cell badly, a true marker does
+not. Before a read is judged on that, a shadow's straight soft edge across the print is tried
+as one more light term, since it too misfits the cells it crosses.
+
+Known limit: ECC corrects light for the print as a whole, so a shadow's edge across a print
+pulls the alignment by up to a pixel (``bench/detect_strata.py`` prints the centre error of that
+stratum apart).
 
 A stone lying on the quiet zone is not in the template and would pull the fit towards itself.
 After the first alignment the pixels of the quiet-zone strip that disagree with the template by

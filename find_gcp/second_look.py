@@ -31,7 +31,6 @@ A read from the second look counts only when the marker's template then aligns t
 from __future__ import annotations
 
 import logging
-import math
 from functools import lru_cache
 from typing import TYPE_CHECKING, List, Optional, Sequence, Tuple
 
@@ -39,6 +38,7 @@ import cv2
 import numpy as np
 
 from . import dictionaries
+from .detect import mean_side, sample_cells
 from .types import MarkerDetection
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -105,8 +105,6 @@ def _read_cells(gray: np.ndarray, quad: np.ndarray, dictionary: str, n: int,
                 border_bits: int) -> Tuple[Optional[Tuple[np.ndarray, int]], bool, float]:
     """One read of ``quad`` as ``n`` x ``n`` cells: (read or None, outer ring has light cells,
     smallest distance of a cell from the threshold as a fraction of the dark-light range)."""
-    from .detect import sample_cells
-
     values = sample_cells(gray, quad, n)
     ordered = np.sort(values.reshape(-1))
     gaps = np.diff(ordered)
@@ -139,11 +137,6 @@ def _near(quad: np.ndarray, found: Sequence[np.ndarray]) -> bool:
     sides = np.linalg.norm(q - np.roll(q, -1, axis=1), axis=2).mean(axis=1)
     d = np.linalg.norm(centres - np.asarray(quad, dtype=np.float64).reshape(-1, 2).mean(axis=0), axis=1)
     return bool(np.any(d < 0.75 * sides))
-
-
-def _side(quad: np.ndarray) -> float:
-    (a, b), (c, d), (e, f), (g, h) = quad.tolist()
-    return (math.hypot(c - a, d - b) + math.hypot(e - c, f - d) + math.hypot(g - e, h - f) + math.hypot(a - g, b - h)) / 4
 
 
 #: adaptive threshold window (px) and constant (grey levels below the local mean) of the blob
@@ -291,7 +284,7 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
 
     candidates = list(rejected)
     for quad in candidates:
-        if _side(quad) < MIN_SIDE_PX or _near(quad, known):
+        if mean_side(quad) < MIN_SIDE_PX or _near(quad, known):
             continue
         read = read_quad(gray, quad, dictionary, border_bits)
         if read is not None:
@@ -300,7 +293,7 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
         if _near(outline, known):
             continue
         for quad in outline_quads(outline)[:MAX_QUADS_PER_BLOB]:
-            if _side(quad) < MIN_SIDE_PX:
+            if mean_side(quad) < MIN_SIDE_PX:
                 continue
             read = read_quad(gray, quad, dictionary, border_bits)
             if read is not None and accept(*read):
