@@ -148,6 +148,9 @@ BLOB_CONSTANT = 15
 BLOB_MIN_PX, BLOB_MAX_PX = 7, 150
 #: blobs smaller than this (half-resolution pixels) are left to the full-resolution pass
 HALF_MIN_PX = 12
+#: neighbourhood (half-resolution pixels) and grey levels of the ink-meets-paper test that picks
+#: the regions of the full-resolution pass
+REGION_KERNEL, REGION_CONTRAST, REGION_INK = 7, 45, 0.35
 #: a hole must span at least this fraction of its blob (a 3x3 marker's cell is 1/5 of its side,
 #: and a stone can double the blob)
 HOLE_FRACTION = 0.08
@@ -171,11 +174,35 @@ def marker_blobs(gray: np.ndarray) -> List[np.ndarray]:
     marker's white cells are holes of its dark blob, a sizeable fraction of the blob; ground
     texture rarely has such holes at a marker's scale, so only a few blobs reach Python.
     """
-    outlines = _blobs(gray, 1.0, BLOB_MIN_PX)
     half = cv2.resize(gray, (gray.shape[1] // 2, gray.shape[0] // 2), interpolation=cv2.INTER_AREA)
+    outlines = []
+    for c0, r0, c1, r1 in _print_regions(half):
+        for outline in _blobs(gray[r0:r1, c0:c1], 1.0, BLOB_MIN_PX):
+            outlines.append(outline + (c0, r0))
     for outline in _blobs(half, 2.0, HALF_MIN_PX):
         outlines.append(outline * 2.0 + 0.5)  # half-resolution pixel centres to full resolution
     return outlines
+
+
+def _print_regions(half: np.ndarray) -> List[Tuple[int, int, int, int]]:
+    """Full-resolution boxes (c0, r0, c1, r1) around every place where ink meets paper, found at
+    half resolution: the neighbourhood's darkest pixel is at most half its brightest, and they are
+    :data:`REGION_CONTRAST` apart. Most ground has neither, so the full-resolution blob pass runs
+    on a small part of a survey photo."""
+    kernel = np.ones((REGION_KERNEL, REGION_KERNEL), np.uint8)
+    lo, hi = cv2.erode(half, kernel), cv2.dilate(half, kernel)
+    # OpenCV's own element-wise operations: numpy's would cost more than the pass they save
+    contrast = cv2.compare(cv2.subtract(hi, lo), REGION_CONTRAST, cv2.CMP_GE)
+    ink = cv2.compare(lo, cv2.convertScaleAbs(hi, alpha=REGION_INK), cv2.CMP_LE)
+    contours, _ = cv2.findContours(cv2.bitwise_and(contrast, ink), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    height, width = 2 * half.shape[0], 2 * half.shape[1]
+    pad = BLOB_WINDOW_PX + 4
+    boxes = []
+    for x, y, w, h in (cv2.boundingRect(c) for c in contours):
+        if max(w, h) * 2 < BLOB_MIN_PX:
+            continue
+        boxes.append((max(2 * x - pad, 0), max(2 * y - pad, 0), min(2 * (x + w) + pad, width), min(2 * (y + h) + pad, height)))
+    return boxes
 
 
 def _blobs(gray: np.ndarray, scale: float, min_px: float) -> List[np.ndarray]:
