@@ -171,9 +171,10 @@ def _worst_cell(resid: np.ndarray, use: np.ndarray, data: Optional[np.ndarray]) 
     return float(np.sqrt((sums[full] / counts[full]).max())) if full.any() else math.nan
 
 
-def _shadow_steps(h: int, w: int, n_cells: float) -> List[np.ndarray]:
+@lru_cache(maxsize=64)
+def _shadow_steps(h: int, w: int, n_cells: float) -> np.ndarray:
     """Soft straight light steps across the template (a pole's or a person's shadow edge), about
-    a cell wide, at 8 directions and 7 offsets."""
+    a cell wide, at 8 directions and 7 offsets: (56, h * w)."""
     rows, cols = np.mgrid[0:h, 0:w]
     gx, gy = (cols - (w - 1) / 2) / w, (rows - (h - 1) / 2) / h
     soft = 1.0 / n_cells
@@ -181,22 +182,46 @@ def _shadow_steps(h: int, w: int, n_cells: float) -> List[np.ndarray]:
     for angle in np.radians(np.arange(0, 180, 22.5)):
         along = gx * math.cos(angle) + gy * math.sin(angle)
         for offset in np.linspace(-0.36, 0.36, 7):
-            steps.append(np.clip((along - offset) / soft + 0.5, 0.0, 1.0))
-    return steps
+            steps.append(np.clip((along - offset) / soft + 0.5, 0.0, 1.0).ravel())
+    return np.array(steps)
 
 
 def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndarray, keep: Optional[np.ndarray],
                       data: np.ndarray) -> float:
     """The worst data cell's misfit when the light may also step across the print along a
-    straight, soft edge (a pole's or a person's shadow): the smallest over :func:`_shadow_steps`."""
+    straight, soft edge (a pole's or a person's shadow): the smallest over :func:`_shadow_steps`,
+    all fitted at once (normal equations, one 8x8 system per step)."""
     h, w = template.shape
-    base = _light_basis(h, w)
-    best = math.inf
-    for step in _shadow_steps(h, w, n + 2 * QUIET_CELLS):
-        fit = _photometric(crop, template, W, keep, data, base + [step])
-        if fit is not None:
-            best = min(best, fit[4])
-    return best
+    warped = cv2.warpPerspective(crop, W, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                                 borderMode=cv2.BORDER_CONSTANT, borderValue=-1.0)
+    use = warped >= 0
+    if keep is not None:
+        use &= keep
+    use = use.ravel()
+    labels = data.ravel()[use]
+    if use.sum() < 0.5 * template.size or not (labels >= 0).any():
+        return math.inf
+    y = warped.ravel()[use].astype(np.float64)
+    t = template.ravel()[use].astype(np.float64)
+    base = np.stack([f.ravel()[use] for f in _light_basis(h, w)])  # (3, N)
+    steps = _shadow_steps(h, w, n + 2 * QUIET_CELLS)[:, use]  # (S, N)
+    S, N = steps.shape
+    A = np.empty((S, N, 8))
+    A[:, :, 0:3] = base.T
+    A[:, :, 3] = steps
+    A[:, :, 4:7] = (t * base).T
+    A[:, :, 7] = t * steps
+    At = A.transpose(0, 2, 1)
+    coef = np.linalg.solve(At @ A + 1e-9 * np.eye(8), (At @ y)[..., None])  # (S, 8, 1)
+    contrast = coef[:, 4:7, 0] @ base + coef[:, 7] * steps
+    resid = (y - (A @ coef)[..., 0]) / np.maximum(contrast, 1.0)
+    inside = labels >= 0
+    onehot = np.zeros((int(inside.sum()), int(labels.max()) + 1))
+    onehot[np.arange(onehot.shape[0]), labels[inside]] = 1.0
+    counts = onehot.sum(axis=0)
+    full = counts >= 4
+    sums = np.square(resid[:, inside]) @ onehot  # (S, cells)
+    return float(np.sqrt((sums[:, full] / counts[full]).max(axis=1).min()))
 
 
 def _convex(q: np.ndarray) -> bool:
