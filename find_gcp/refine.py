@@ -147,7 +147,9 @@ def _photometric(crop: np.ndarray, template: np.ndarray, W: np.ndarray, keep: Op
         return None
     light = light if light is not None else _light_basis(h, w)
     basis = np.stack(light + [template * f for f in light], axis=-1)
-    coef, *_ = np.linalg.lstsq(basis[use], warped[use].astype(np.float64), rcond=None)
+    A = basis[use].astype(np.float64)
+    # normal equations: a small system, and no threaded LAPACK call to contend with worker processes
+    coef = np.linalg.solve(A.T @ A + 1e-9 * np.eye(A.shape[1]), A.T @ warped[use].astype(np.float64))
     k = len(light)
     local_contrast = sum(c * f for c, f in zip(coef[k:], light))
     contrast = float(local_contrast[h // 2, w // 2])
