@@ -12,7 +12,9 @@ project's synthetic renderer, then prints seconds per image for:
   (minMarkerPerimeterRate 0.01, perspectiveRemoveIgnoredMarginPerCell 0.33), one process, as
   Find-GCP's gcp_find.py runs;
 - find-gcp end to end (discovery, decode, detection, scoring, assembly; no cache), 1 worker in
-  this process with OpenCV's own threads, 1 worker with one OpenCV thread, and N worker processes.
+  this process with OpenCV's own threads, 1 worker with one OpenCV thread, and N worker processes;
+- detection alone on the decoded arrays, plain OpenCV against find-gcp's ``Detector`` (template
+  alignment, second look and all), one OpenCV thread, each photo's best of 3.
 
 Rendering takes ~10 s per photo; timing runs take a few seconds each.
 """
@@ -75,6 +77,34 @@ def plain_opencv(paths) -> int:
     return found
 
 
+def detection_only(paths, config, tries: int = 3):
+    """Seconds per photo of detection alone, plain OpenCV (Find-GCP's parameters) and find-gcp's
+    Detector, on the same decoded arrays, 1 OpenCV thread, each photo's best of ``tries``
+    (interleaved, so a burst of other work on the machine hits both alike)."""
+    from find_gcp.detect import Detector
+
+    ours = Detector(config)
+    params = cv2.aruco.DetectorParameters()
+    params.minMarkerPerimeterRate = 0.01
+    params.perspectiveRemoveIgnoredMarginPerCell = 0.33
+    plain = cv2.aruco.ArucoDetector(cv2.aruco.extendDictionary(32, 3), params)
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    best_plain = best_ours = 0.0
+    try:
+        for p in paths:
+            gray = read_gray(p)
+            a, b = [], []
+            for _ in range(tries):
+                a.append(timed(lambda: plain.detectMarkers(gray)))
+                b.append(timed(lambda: ours.detect(gray)))
+            best_plain += min(a)
+            best_ours += min(b)
+    finally:
+        cv2.setNumThreads(threads)
+    return best_plain / len(paths), best_ours / len(paths)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--images", type=int, default=8)
@@ -120,6 +150,10 @@ def main(argv=None) -> int:
           f"{end_1x1 / end_n:.2f}x over 1 single-threaded worker, {rows[1][1] / n / end_n:.2f}x over plain OpenCV")
     print(f"  {workers} workers vs the {workers}-process decode floor ({floor / workers:.3f} s/image): "
           f"{end_n / (floor / workers):.2f}x")
+    once = paths[: n // args.repeat]
+    t_plain, t_ours = detection_only(once, config)
+    print(f"  detection only, 1 OpenCV thread, best of 3 per photo: plain OpenCV {t_plain:.3f} s, find-gcp "
+          f"{t_ours:.3f} s ({t_ours / t_plain:.2f}x)")
     print(f"  markers found: plain OpenCV {markers['opencv']}, find-gcp {markers['1']} / {markers['1x1']} / "
           f"{markers['N']} (must be equal across worker counts)")
     return 0 if markers["1"] == markers["N"] == markers["1x1"] else 1
