@@ -148,9 +148,9 @@ BLOB_CONSTANT = 15
 BLOB_MIN_PX, BLOB_MAX_PX = 7, 150
 #: blobs smaller than this (half-resolution pixels) are left to the full-resolution pass
 HALF_MIN_PX = 12
-#: neighbourhood (half-resolution pixels) and grey levels of the ink-meets-paper test that picks
-#: the regions of the full-resolution pass
-REGION_KERNEL, REGION_CONTRAST, REGION_INK = 7, 45, 0.35
+#: neighbourhood (half-resolution pixels) of the ink-meets-paper test that picks the regions of
+#: the full-resolution pass (the test itself is the blobs': MIN_BLOB_CONTRAST, MAX_INK_RATIO)
+REGION_KERNEL = 7
 #: a hole must span at least this fraction of its blob (a 3x3 marker's cell is 1/5 of its side,
 #: and a stone can double the blob)
 HOLE_FRACTION = 0.08
@@ -186,14 +186,14 @@ def marker_blobs(gray: np.ndarray) -> List[np.ndarray]:
 
 def _print_regions(half: np.ndarray) -> List[Tuple[int, int, int, int]]:
     """Full-resolution boxes (c0, r0, c1, r1) around every place where ink meets paper, found at
-    half resolution: the neighbourhood's darkest pixel is at most half its brightest, and they are
-    :data:`REGION_CONTRAST` apart. Most ground has neither, so the full-resolution blob pass runs
+    half resolution: the neighbourhood's darkest pixel is at most :data:`MAX_INK_RATIO` of its
+    brightest, and they are :data:`MIN_BLOB_CONTRAST` apart. Most ground has neither, so the full-resolution blob pass runs
     on a small part of a survey photo."""
     kernel = np.ones((REGION_KERNEL, REGION_KERNEL), np.uint8)
     lo, hi = cv2.erode(half, kernel), cv2.dilate(half, kernel)
     # OpenCV's own element-wise operations: numpy's would cost more than the pass they save
-    contrast = cv2.compare(cv2.subtract(hi, lo), REGION_CONTRAST, cv2.CMP_GE)
-    ink = cv2.compare(lo, cv2.convertScaleAbs(hi, alpha=REGION_INK), cv2.CMP_LE)
+    contrast = cv2.compare(cv2.subtract(hi, lo), MIN_BLOB_CONTRAST, cv2.CMP_GE)
+    ink = cv2.compare(lo, cv2.convertScaleAbs(hi, alpha=MAX_INK_RATIO), cv2.CMP_LE)
     contours, _ = cv2.findContours(cv2.bitwise_and(contrast, ink), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     height, width = 2 * half.shape[0], 2 * half.shape[1]
     pad = BLOB_WINDOW_PX + 4
