@@ -174,6 +174,8 @@ def marker_blobs(gray: np.ndarray) -> List[np.ndarray]:
     marker's white cells are holes of its dark blob, a sizeable fraction of the blob; ground
     texture rarely has such holes at a marker's scale, so only a few blobs reach Python.
     """
+    if min(gray.shape) < BLOB_MIN_PX:  # no marker fits (and a 1-pixel photo has no half)
+        return []
     half = cv2.resize(gray, (gray.shape[1] // 2, gray.shape[0] // 2), interpolation=cv2.INTER_AREA)
     outlines = []
     for c0, r0, c1, r1 in _print_regions(half):

@@ -136,3 +136,10 @@ def test_bgr_and_gray_inputs_agree():
     a = detect_markers(view.image).detections
     b = detect_markers(cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY)).detections
     assert a == b and len(a) == 1
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (1, 7), (3, 5), (8, 8), (20, 1), (2, 3000), (15, 15)])
+def test_tiny_and_blank_images_give_nothing_and_do_not_fail(shape):
+    detector = Detector(build_config(dictionary=99))
+    for level in (0, 128, 255):
+        assert detector.detect(np.full(shape, level, np.uint8)).detections == ()
