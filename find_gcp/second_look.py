@@ -16,8 +16,9 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
 
 1. every quad OpenCV rejected is read again here (:func:`read_quad`): the middle of each cell
    is sampled, the cells are split into dark and light at the largest gap of their sorted
-   values, the border must be dark and the inner bits must equal one id exactly, in one of its
-   four turns -- no error correction, since in the 3x3 set one misread cell is another id. A
+   values, the border must be dark (one cell may read light: glare) and the inner bits must
+   equal one id exactly, in one of its four turns -- no error correction, since in the 3x3 set
+   one misread cell is another id. A
    quad whose outer ring reads light is read again shrunk towards its centre (:data:`SHRINK`);
 2. dark blobs that hold light holes (a marker's white cells) are found in one more threshold
    of the photo (:func:`marker_blobs`), whatever their outline; their outlines' long straight
@@ -50,6 +51,8 @@ logger = logging.getLogger(__name__)
 MIN_SIDE_PX = 6.0
 #: the dark/light split must be at least this wide (grey levels) to read any bit
 MIN_GAP = 12.0
+#: border cells that may read light: glare from a burnt print's white cells eats into one
+BORDER_LIGHT = 1
 #: a second-look read must align with at most this residual (fraction of its contrast)
 MAX_FIT_RESIDUAL = 0.15
 #: candidate quads tried per blob
@@ -116,7 +119,7 @@ def _read_cells(gray: np.ndarray, quad: np.ndarray, dictionary: str, n: int,
     light = values > threshold
     border = np.ones((n, n), dtype=bool)
     border[border_bits:n - border_bits, border_bits:n - border_bits] = False
-    if light[border].any():
+    if light[border].sum() > BORDER_LIGHT:
         return None, bool(light[border].mean() > 0.5), margin
     inner = light[border_bits:n - border_bits, border_bits:n - border_bits].reshape(-1)
     codes, keys = _codes(dictionary)
