@@ -314,8 +314,7 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
         known.append(np.asarray(d.corners, dtype=np.float64))
         return True
 
-    candidates = list(rejected)
-    for quad in candidates:
+    for quad in rejected:
         if mean_side(quad) < MIN_SIDE_PX or _near(quad, known):
             continue
         read = read_quad(gray, quad, dictionary, border_bits)
