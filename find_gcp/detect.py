@@ -23,7 +23,7 @@ import os
 import re
 from dataclasses import dataclass, fields
 from functools import lru_cache
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple, Union
 
 import cv2
 import numpy as np

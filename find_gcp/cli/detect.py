@@ -12,15 +12,13 @@ import argparse
 import logging
 import os
 import sys
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, Optional
 
 from .. import dictionaries
-from ..detect import (
-    CORNER_REFINEMENT, DEFAULT_PRESET, OWN_SETTINGS, PRESETS, build_config, effective_parameters, opencv_name,
-)
+from ..detect import DEFAULT_PRESET, OWN_SETTINGS, PRESETS, build_config, effective_parameters, opencv_name
 from ..config import CoordinatesSpec, Job, OutputSpec, load_job
 from ..errors import ConfigError
-from ..formats import format_names, gcp_warnings, get_format, write_gcp_file
+from ..formats import format_names, get_format
 from .run import add_job_flags, common_overrides, execute
 
 logger = logging.getLogger("find_gcp.cli")
