@@ -34,7 +34,7 @@ import logging
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import List, Optional, Tuple
+from typing import Optional, Tuple
 
 import cv2
 import numpy as np
@@ -121,31 +121,42 @@ def _template(cells_key: bytes, n: int, p: int, blur_key: int, border: int) -> T
     return np.ascontiguousarray(template, dtype=np.float32), strip.astype(np.uint8), data
 
 
-def _light_basis(h: int, w: int) -> List[np.ndarray]:
-    """Light that falls off linearly across the print (a shadow's soft edge, vignetting)."""
+@lru_cache(maxsize=64)
+def _light_basis(h: int, w: int) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Light that falls off linearly across the print (a shadow's soft edge, vignetting): the
+    factors 1, x and y over the template, x and y from -1/2 to 1/2 (read-only, cached)."""
     rows, cols = np.mgrid[0:h, 0:w]
-    gx, gy = (cols - (w - 1) / 2) / w, (rows - (h - 1) / 2) / h
-    return [np.ones_like(gx), gx, gy]
+    basis = (np.ones((h, w)), (cols - (w - 1) / 2) / w, (rows - (h - 1) / 2) / h)
+    for b in basis:
+        b.setflags(write=False)
+    return basis
+
+
+def _in_template_frame(crop: np.ndarray, W: np.ndarray, shape: Tuple[int, int]) -> np.ndarray:
+    """The photo crop warped into the template's frame by ``W`` (template -> crop); -1 where the
+    template falls outside the crop."""
+    h, w = shape
+    return cv2.warpPerspective(crop, W, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                               borderMode=cv2.BORDER_CONSTANT, borderValue=-1.0)
 
 
 def _photometric(crop: np.ndarray, template: np.ndarray, W: np.ndarray, keep: Optional[np.ndarray],
-                 data: Optional[np.ndarray] = None, light: Optional[List[np.ndarray]] = None):
+                 data: Optional[np.ndarray] = None):
     """Regress the photo (warped into template frame) on the template under a light model:
-    ``photo = sum(a_i L_i) + template * sum(b_i L_i)`` for the light factors ``L_i``
-    (default :func:`_light_basis`), so black level and contrast may vary across the print.
+    ``photo = sum(a_i L_i) + template * sum(b_i L_i)`` for the light factors ``L_i`` of
+    :func:`_light_basis`, so black level and contrast may vary across the print.
 
     Returns (contrast at the centre, residual fraction, per-template-pixel residual in local
     contrast units, valid mask, worst data cell's residual fraction) or None when too few
     template pixels land in the photo.
     """
     h, w = template.shape
-    flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
-    warped = cv2.warpPerspective(crop, W, (w, h), flags=flags, borderMode=cv2.BORDER_CONSTANT, borderValue=-1.0)
+    warped = _in_template_frame(crop, W, template.shape)
     valid = warped >= 0
     use = valid if keep is None else (valid & keep)
     if use.sum() < 0.5 * template.size:
         return None
-    light = light if light is not None else _light_basis(h, w)
+    light = list(_light_basis(h, w))
     basis = np.stack(light + [template * f for f in light], axis=-1)
     A = basis[use].astype(np.float64)
     # normal equations: a small system, and no threaded LAPACK call to contend with worker processes
@@ -177,8 +188,7 @@ def _worst_cell(resid: np.ndarray, use: np.ndarray, data: Optional[np.ndarray]) 
 def _shadow_steps(h: int, w: int, n_cells: float) -> np.ndarray:
     """Soft straight light steps across the template (a pole's or a person's shadow edge), about
     a cell wide, at 8 directions and 7 offsets: (56, h * w)."""
-    rows, cols = np.mgrid[0:h, 0:w]
-    gx, gy = (cols - (w - 1) / 2) / w, (rows - (h - 1) / 2) / h
+    _, gx, gy = _light_basis(h, w)
     soft = 1.0 / n_cells
     steps = []
     for angle in np.radians(np.arange(0, 180, 22.5)):
@@ -194,8 +204,7 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
     straight, soft edge (a pole's or a person's shadow): the smallest over :func:`_shadow_steps`,
     all fitted at once (normal equations, one 8x8 system per step)."""
     h, w = template.shape
-    warped = cv2.warpPerspective(crop, W, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                                 borderMode=cv2.BORDER_CONSTANT, borderValue=-1.0)
+    warped = _in_template_frame(crop, W, template.shape)
     use = warped >= 0
     if keep is not None:
         use &= keep

@@ -171,9 +171,10 @@ def marker_blobs(gray: np.ndarray) -> List[np.ndarray]:
     whole or merged with whatever touches them (a stone on the quiet zone), found without any
     quad test.
 
-    The photo is thresholded (adaptive, :data:`BLOB_WINDOW_PX`) at full resolution and at half
-    resolution (where the window spans twice the ground, for markers whose cells are wider than
-    a full-resolution window); contours are traced with their holes (``RETR_CCOMP``). A
+    The photo is thresholded (adaptive, :data:`BLOB_WINDOW_PX`) at full resolution, in the
+    regions where ink meets paper (:func:`_print_regions`), and at half resolution (where the
+    window spans twice the ground, for markers whose cells are wider than a full-resolution
+    window); contours are traced with their holes (``RETR_CCOMP``). A
     marker's white cells are holes of its dark blob, a sizeable fraction of the blob; ground
     texture rarely has such holes at a marker's scale, so only a few blobs reach Python.
     """
@@ -192,8 +193,8 @@ def marker_blobs(gray: np.ndarray) -> List[np.ndarray]:
 def _print_regions(half: np.ndarray) -> List[Tuple[int, int, int, int]]:
     """Full-resolution boxes (c0, r0, c1, r1) around every place where ink meets paper, found at
     half resolution: the neighbourhood's darkest pixel is at most :data:`MAX_INK_RATIO` of its
-    brightest, and they are :data:`MIN_BLOB_CONTRAST` apart. Most ground has neither, so the full-resolution blob pass runs
-    on a small part of a survey photo."""
+    brightest, and they are :data:`MIN_BLOB_CONTRAST` apart. Most ground has neither, so the
+    full-resolution blob pass runs on a small part of a survey photo."""
     kernel = np.ones((REGION_KERNEL, REGION_KERNEL), np.uint8)
     lo, hi = cv2.erode(half, kernel), cv2.dilate(half, kernel)
     # OpenCV's own element-wise operations: numpy's would cost more than the pass they save
