@@ -57,6 +57,9 @@ BORDER_LIGHT = 1
 MAX_FIT_RESIDUAL = 0.15
 #: candidate quads tried per blob
 MAX_QUADS_PER_BLOB = 6
+#: a read whose every corner lies within this fraction of its side of a failed read's corners,
+#: with the same id, is the same failure and is not aligned again
+SAME_QUAD = 0.1
 
 
 @lru_cache(maxsize=64)
@@ -140,6 +143,20 @@ def _near(quad: np.ndarray, found: Sequence[np.ndarray]) -> bool:
     sides = np.linalg.norm(q - np.roll(q, -1, axis=1), axis=2).mean(axis=1)
     d = np.linalg.norm(centres - np.asarray(quad, dtype=np.float64).reshape(-1, 2).mean(axis=0), axis=1)
     return bool(np.any(d < 0.75 * sides))
+
+
+def _tried(marker_id: int, quad: np.ndarray, failed: Sequence[Tuple[int, np.ndarray]]) -> bool:
+    """True when the same id was read from nearly the same quad and did not align: OpenCV
+    rejects one object once per threshold window, and its blob adds more outlines of it, so a
+    look-alike would be aligned again and again (corners all within :data:`SAME_QUAD` side)."""
+    quad = np.asarray(quad, dtype=np.float64).reshape(4, 2)
+    tol = SAME_QUAD * mean_side(quad)
+    for other_id, other in failed:
+        if other_id == marker_id:
+            d = np.linalg.norm(other[None, :, :] - quad[:, None, :], axis=2).min(axis=1)
+            if d.max() < tol:
+                return True
+    return False
 
 
 #: adaptive threshold window (px) and constant (grey levels below the local mean) of the blob
@@ -305,11 +322,17 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
     """
     known = [np.asarray(d.corners, dtype=np.float64) for d in found]
     new: List[MarkerDetection] = []
+    failed: List[Tuple[int, np.ndarray]] = []  # (id, quad) of reads that did not align
     dictionary, border_bits = detector.config.dictionary, detector._border_bits
 
     def accept(quad: np.ndarray, marker_id: int) -> bool:
+        if _tried(marker_id, quad, failed):
+            return False
         d = detector.measure(gray, quad, marker_id, image, require_fit=MAX_FIT_RESIDUAL)
-        if d is None or _near(np.asarray(d.corners), known):
+        if d is None:
+            failed.append((marker_id, np.asarray(quad, dtype=np.float64)))
+            return False
+        if _near(np.asarray(d.corners), known):
             return False
         new.append(d)
         known.append(np.asarray(d.corners, dtype=np.float64))

@@ -9,7 +9,7 @@ import pytest
 
 from find_gcp.detect import Detector, build_config
 from find_gcp.images import read_gray
-from find_gcp.second_look import read_quad
+from find_gcp.second_look import _tried, read_quad
 from find_gcp.synthetic.effects import Effects
 from find_gcp.synthetic.scene import render_marker_patch
 
@@ -148,3 +148,17 @@ def test_lookalikes_give_no_ids_but_do_without_the_bars():
         false_loose += len(_matches(loose.detect(gray).detections, view)[1])
     assert false_strict == 0
     assert false_loose >= 3  # the look-alikes do read as ids: the bars are what stops them
+
+
+def test_a_failed_read_is_not_aligned_again_from_nearly_the_same_quad():
+    # OpenCV rejects one look-alike once per threshold window and its blob adds more outlines:
+    # the same id from corners a pixel or two apart is the same failure, anything else is not
+    quad = np.array([[100.0, 100.0], [130.0, 101.0], [129.0, 131.0], [99.0, 130.0]])
+    failed = [(7, quad)]
+    jittered = quad + np.array([[1.0, -1.0], [-1.5, 0.5], [0.5, 1.5], [-1.0, -0.5]])
+    assert _tried(7, jittered, failed)
+    assert _tried(7, np.roll(jittered, 1, axis=0), failed)  # the same quad from another corner
+    assert not _tried(8, jittered, failed)  # another id read there is a new read
+    assert not _tried(7, quad + [10.0, 0.0], failed)  # a third of a side away: another place
+    assert not _tried(7, (quad - quad.mean(axis=0)) * 0.8 + quad.mean(axis=0), failed)  # shrunk: another quad
+    assert not _tried(7, quad, [])
