@@ -11,7 +11,7 @@ brightness and contrast, so grey prints, shadow and burnt whites need no level e
 
 The fit is then measured photometrically: the photo, warped into the template's frame, is
 regressed on the template (``photo = black + contrast * template``, both allowed to vary
-linearly across the print), which gives the contrast in grey levels, the RMS residual as a
+linearly across the print, plus a bend of the tone curve for burnt whites), which gives the contrast in grey levels, the RMS residual as a
 fraction of that contrast, and the residual of the worst data cell: a look-alike (a dark square
 with a light patch that happens to read as an id) misfits some cell badly, a true marker does
 not. Before a read is judged on that, a shadow's straight soft edge across the print is tried
@@ -143,8 +143,10 @@ def _in_template_frame(crop: np.ndarray, W: np.ndarray, shape: Tuple[int, int]) 
 def _photometric(crop: np.ndarray, template: np.ndarray, W: np.ndarray, keep: Optional[np.ndarray],
                  data: Optional[np.ndarray] = None):
     """Regress the photo (warped into template frame) on the template under a light model:
-    ``photo = sum(a_i L_i) + template * sum(b_i L_i)`` for the light factors ``L_i`` of
-    :func:`_light_basis`, so black level and contrast may vary across the print.
+    ``photo = sum(a_i L_i) + template * sum(b_i L_i) + c * template**2`` for the light factors
+    ``L_i`` of :func:`_light_basis`, so black level and contrast may vary across the print, and
+    the tone curve may bend: sun burn saturates a print's whites and bleeds them into the black
+    cells, so the blurred edges of the photo are not a straight function of the template's.
 
     Returns (contrast at the centre, residual fraction, per-template-pixel residual in local
     contrast units, valid mask, worst data cell's residual fraction) or None when too few
@@ -157,12 +159,13 @@ def _photometric(crop: np.ndarray, template: np.ndarray, W: np.ndarray, keep: Op
     if use.sum() < 0.5 * template.size:
         return None
     light = list(_light_basis(h, w))
-    basis = np.stack(light + [template * f for f in light], axis=-1)
+    basis = np.stack(light + [template * f for f in light] + [template * template], axis=-1)
     A = basis[use].astype(np.float64)
     # normal equations: a small system, and no threaded LAPACK call to contend with worker processes
     coef = np.linalg.solve(A.T @ A + 1e-9 * np.eye(A.shape[1]), A.T @ warped[use].astype(np.float64))
     k = len(light)
-    local_contrast = sum(c * f for c, f in zip(coef[k:], light))
+    # white minus black where the template is 1: the linear term plus the tone term
+    local_contrast = sum(c * f for c, f in zip(coef[k:2 * k], light)) + coef[-1]
     contrast = float(local_contrast[h // 2, w // 2])
     if not contrast > 1.0:
         return None
