@@ -526,7 +526,7 @@ class Detector:
         if self.config.align_template or require_fit is not None:
             alignment = align_marker(gray, quad, expected, border_bits=self._border_bits,
                                      retry_corners=require_fit is None,
-                                     misfit_bar=self.config.max_cell_misfit if require_fit is None else None)
+                                     misfit_bar=self.config.max_cell_misfit, residual_bar=require_fit)
             quad = alignment.corners
             if alignment.refined and math.isfinite(alignment.data_residual):
                 fit_residual = alignment.data_residual

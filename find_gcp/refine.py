@@ -202,10 +202,11 @@ def _shadow_steps(h: int, w: int, n_cells: float) -> np.ndarray:
 
 
 def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndarray, keep: Optional[np.ndarray],
-                      data: np.ndarray) -> float:
-    """The worst data cell's misfit when the light may also step across the print along a
-    straight, soft edge (a pole's or a person's shadow): the smallest over :func:`_shadow_steps`,
-    all fitted at once (normal equations, one 8x8 system per step)."""
+                      data: np.ndarray) -> Tuple[float, float]:
+    """(worst data cell's misfit, RMS misfit) when the light may also step across the print
+    along a straight, soft edge (a pole's or a person's shadow), for the step of
+    :func:`_shadow_steps` that leaves the smallest worst cell; all steps are fitted at once
+    (normal equations, one 8x8 system per step)."""
     h, w = template.shape
     warped = _in_template_frame(crop, W, template.shape)
     use = warped >= 0
@@ -214,28 +215,44 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
     use = use.ravel()
     labels = data.ravel()[use]
     if use.sum() < 0.5 * template.size or not (labels >= 0).any():
-        return math.inf
+        return math.inf, math.inf
     y = warped.ravel()[use].astype(np.float64)
     t = template.ravel()[use].astype(np.float64)
     base = np.stack([f.ravel()[use] for f in _light_basis(h, w)])  # (3, N)
     steps = _shadow_steps(h, w, n + 2 * QUIET_CELLS)[:, use]  # (S, N)
-    S, N = steps.shape
-    A = np.empty((S, N, 8))
-    A[:, :, 0:3] = base.T
-    A[:, :, 3] = steps
-    A[:, :, 4:7] = (t * base).T
-    A[:, :, 7] = t * steps
-    At = A.transpose(0, 2, 1)
-    coef = np.linalg.solve(At @ A + 1e-9 * np.eye(8), (At @ y)[..., None])  # (S, 8, 1)
-    contrast = coef[:, 4:7, 0] @ base + coef[:, 7] * steps
-    resid = (y - (A @ coef)[..., 0]) / np.maximum(contrast, 1.0)
+    # Normal equations of [light (3), template x light (3), step, template x step] for every
+    # step at once: the 6x6 block without the step is shared, the rest are matrix products.
+    F = np.vstack([base, t * base])  # (6, N)
+    S = steps.shape[0]
+    M = np.empty((S, 8, 8))
+    M[:, :6, :6] = F @ F.T
+    M[:, 6, :6] = steps @ F.T
+    M[:, 7, :6] = (steps * t) @ F.T
+    M[:, :6, 6:] = M[:, 6:, :6].transpose(0, 2, 1)
+    s2 = np.square(steps) @ np.stack([np.ones_like(t), t, t * t], axis=1)  # (S, 3)
+    M[:, 6, 6], M[:, 6, 7], M[:, 7, 7] = s2[:, 0], s2[:, 1], s2[:, 2]
+    M[:, 7, 6] = s2[:, 1]
+    rhs = np.empty((S, 8))
+    rhs[:, :6] = F @ y
+    rhs[:, 6] = steps @ y
+    rhs[:, 7] = steps @ (t * y)
+    coef = np.linalg.solve(M + 1e-9 * np.eye(8), rhs[..., None])[..., 0]  # (S, 8)
+
+    def residual(k, at):  # (steps k, pixels at) in units of the local contrast
+        model = coef[k, :6] @ F[:, at] + coef[k, 6:7] * steps[k][:, at] + coef[k, 7:8] * (steps[k][:, at] * t[at])
+        contrast = coef[k, 3:6] @ base[:, at] + coef[k, 7:8] * steps[k][:, at]
+        return (y[at] - model) / np.maximum(contrast, 1.0)
+
     inside = labels >= 0
     onehot = np.zeros((int(inside.sum()), int(labels.max()) + 1))
     onehot[np.arange(onehot.shape[0]), labels[inside]] = 1.0
     counts = onehot.sum(axis=0)
     full = counts >= 4
-    sums = np.square(resid[:, inside]) @ onehot  # (S, cells)
-    return float(np.sqrt((sums[:, full] / counts[full]).max(axis=1).min()))
+    sums = np.square(residual(slice(None), inside)) @ onehot  # (S, cells)
+    worst = (sums[:, full] / counts[full]).max(axis=1)
+    best = int(np.argmin(worst))
+    resid = residual(slice(best, best + 1), slice(None))
+    return float(np.sqrt(worst[best])), float(np.sqrt(np.mean(np.square(resid))))
 
 
 def _convex(q: np.ndarray) -> bool:
@@ -246,7 +263,7 @@ def _convex(q: np.ndarray) -> bool:
 
 def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, border_bits: int = 1,
                  blur_px: float = PHOTO_BLUR_PX, retry_corners: bool = True,
-                 misfit_bar: Optional[float] = None) -> Alignment:
+                 misfit_bar: Optional[float] = None, residual_bar: Optional[float] = None) -> Alignment:
     """Refine a decoded marker's corners by aligning its ideal template (see the module text).
 
     ``corners`` are OpenCV's (4, 2) in the marker's own order, ``cells`` its boolean cell
@@ -254,8 +271,9 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
     does not align: the result then carries OpenCV's corners with ``refined=False``.
     ``retry_corners=False`` skips the retries with one corner completed (for rough quads that
     are parallelograms already). When the worst data cell misfits by more than ``misfit_bar``,
-    the misfit is measured again with a shadow's edge across the print, and the smaller is kept
-    (``data_residual``): a shadow explains a true marker's misfit.
+    or the whole fit by more than ``residual_bar``, the misfits are measured again with a
+    shadow's edge across the print, and the smaller are kept (``data_residual``, ``residual``):
+    a shadow explains a true marker's misfit.
     """
     quad = np.asarray(corners, dtype=np.float64).reshape(4, 2)
     n = int(cells.shape[0])
@@ -296,8 +314,11 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
                 logger.debug("marker aligned after replacing corner %d", k - 1)
             fit = _photometric(crop, template, W, keep, data)
             contrast, fraction, data_fraction = (fit[0], fit[1], fit[4]) if fit is not None else (math.nan,) * 3
-            if misfit_bar is not None and data_fraction > misfit_bar:
-                data_fraction = min(data_fraction, _shadow_explained(crop, n, template, W, keep, data))
+            if ((misfit_bar is not None and data_fraction > misfit_bar)
+                    or (residual_bar is not None and fraction > residual_bar)):
+                shadow_cell, shadow_fraction = _shadow_explained(crop, n, template, W, keep, data)
+                if shadow_cell < data_fraction:
+                    data_fraction, fraction = shadow_cell, min(fraction, shadow_fraction)
             refined = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W).reshape(4, 2) + [c0, r0]
             return Alignment(refined, True, correlation, contrast, fraction, occluded, data_fraction)
     W0 = cv2.getPerspectiveTransform(src.astype(np.float32), local.astype(np.float32))
