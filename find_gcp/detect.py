@@ -104,7 +104,9 @@ class DetectorConfig:
     min_decode_margin: Optional[float] = None
     #: largest misfit of the worst data cell against the aligned template (fraction of the
     #: contrast) a read may have: a look-alike's light patch misses the cell grid somewhere, a
-    #: true marker's cells fit (a shadow's edge across the print is allowed for, ``find_gcp.refine``)
+    #: true marker's cells fit (a shadow's edge across the print is allowed for, ``find_gcp.refine``).
+    #: Ids whose white cells are one small clump (``dictionaries.spot_like``) get
+    #: :data:`SPOT_MISFIT_FACTOR` of it
     max_cell_misfit: Optional[float] = None
     #: look again, locally, at quads OpenCV could not decode and at small dark blobs it did
     #: not see as quads (``find_gcp.second_look``)
@@ -137,6 +139,11 @@ class DetectorConfig:
 
 _NON_ARUCO = ("dictionary", "preset")
 #: find-gcp's own settings: validated and layered like the ArUco ones, never given to OpenCV
+#: the share of ``max_cell_misfit`` a spot-like id (a dark square with one small clump of white
+#: cells, ``dictionaries.spot_like``) may misfit: on the strata bench most false reads that
+#: survive the full bar are of these ids (a look-alike's light spot matches them)
+SPOT_MISFIT_FACTOR = 0.7
+
 OWN_SETTINGS = ("align_template", "min_decode_margin", "max_cell_misfit", "second_look")
 
 
@@ -517,6 +524,13 @@ class Detector:
     def expected_cells(self, marker_id: int) -> np.ndarray:
         return dictionaries.marker_cells(self.config.dictionary, marker_id, self._border_bits)
 
+    def misfit_bar(self, marker_id: int) -> Optional[float]:
+        """The largest worst-cell misfit a read of ``marker_id`` may have (None: no bar)."""
+        bar = self.config.max_cell_misfit
+        if bar is not None and dictionaries.spot_like(self.config.dictionary, marker_id):
+            return bar * SPOT_MISFIT_FACTOR
+        return bar
+
     def measure(self, gray: np.ndarray, quad: np.ndarray, marker_id: int, image: str = "",
                 require_fit: Optional[float] = None) -> Optional[MarkerDetection]:
         """Refine (if configured) and score one read; None when it fails the decode margin, or
@@ -524,13 +538,12 @@ class Detector:
         expected = self.expected_cells(marker_id)
         fit_residual = None
         if self.config.align_template or require_fit is not None:
+            misfit = self.misfit_bar(marker_id)
             alignment = align_marker(gray, quad, expected, border_bits=self._border_bits,
-                                     retry_corners=require_fit is None,
-                                     misfit_bar=self.config.max_cell_misfit, residual_bar=require_fit)
+                                     retry_corners=require_fit is None, misfit_bar=misfit, residual_bar=require_fit)
             quad = alignment.corners
             if alignment.refined and math.isfinite(alignment.data_residual):
                 fit_residual = alignment.data_residual
-                misfit = self.config.max_cell_misfit
                 if misfit is not None and fit_residual > misfit:
                     logger.debug("%s: marker %d at (%.1f, %.1f) dropped: worst cell misfit %.2f > %.2f", image or "image",
                                  marker_id, *quad_centre(quad), fit_residual, misfit)

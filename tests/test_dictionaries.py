@@ -72,3 +72,16 @@ def test_marker_cells_are_what_opencv_draws(dictionary, marker_id, border):
     cells = dictionaries.marker_cells(dictionary, marker_id, border)
     assert cells.dtype == bool and not cells.flags.writeable
     assert np.array_equal(cells, drawn)
+
+
+def test_spot_like_codes_are_one_small_clump_of_white_cells():
+    # worked out by hand from the 3x3 codes: 12 is an L of 3 cells, 14 and 23 are 2 cells side
+    # by side; 9 has 2 cells apart, 27 has 3 cells apart, 6 has 7 cells
+    from find_gcp.dictionaries import marker_bits, spot_like
+
+    assert marker_bits("DICT_3X3_32", 12).sum() == 3
+    spots = [i for i in range(32) if spot_like("DICT_3X3_32", i)]
+    assert spots == [12, 14, 23]
+    assert not spot_like("DICT_3X3_32", 9) and not spot_like("DICT_3X3_32", 27)
+    # no 4x4 or 5x5 code of the 50-id sets is that sparse
+    assert not any(spot_like("DICT_4X4_50", i) for i in range(50))
