@@ -202,11 +202,11 @@ def _shadow_steps(h: int, w: int, n_cells: float) -> np.ndarray:
 
 
 def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndarray, keep: Optional[np.ndarray],
-                      data: np.ndarray) -> Tuple[float, float]:
-    """(worst data cell's misfit, RMS misfit) when the light may also step across the print
-    along a straight, soft edge (a pole's or a person's shadow), for the step of
-    :func:`_shadow_steps` that leaves the smallest worst cell; all steps are fitted at once
-    (normal equations, one 8x8 system per step)."""
+                      data: np.ndarray) -> Tuple[float, float, Optional[np.ndarray]]:
+    """(worst data cell's misfit, RMS misfit, the fitted print as the photo shows it) when the
+    light may also step across the print along a straight, soft edge (a pole's or a person's
+    shadow), for the step of :func:`_shadow_steps` that leaves the smallest worst cell; all
+    steps are fitted at once (normal equations, one 8x8 system per step)."""
     h, w = template.shape
     warped = _in_template_frame(crop, W, template.shape)
     use = warped >= 0
@@ -215,7 +215,7 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
     use = use.ravel()
     labels = data.ravel()[use]
     if use.sum() < 0.5 * template.size or not (labels >= 0).any():
-        return math.inf, math.inf
+        return math.inf, math.inf, None
     y = warped.ravel()[use].astype(np.float64)
     t = template.ravel()[use].astype(np.float64)
     base = np.stack([f.ravel()[use] for f in _light_basis(h, w)])  # (3, N)
@@ -252,7 +252,13 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
     worst = (sums[:, full] / counts[full]).max(axis=1)
     best = int(np.argmin(worst))
     resid = residual(slice(best, best + 1), slice(None))
-    return float(np.sqrt(worst[best])), float(np.sqrt(np.mean(np.square(resid))))
+    # the same model over every template pixel: the template as this light would show it
+    light = np.stack([f.ravel() for f in _light_basis(h, w)])
+    tt, step = template.ravel().astype(np.float64), _shadow_steps(h, w, n + 2 * QUIET_CELLS)[best]
+    c = coef[best]
+    seen = c[:3] @ light + c[6] * step + tt * (c[3:6] @ light + c[7] * step)
+    return (float(np.sqrt(worst[best])), float(np.sqrt(np.mean(np.square(resid)))),
+            seen.reshape(h, w).astype(np.float32))
 
 
 def _convex(q: np.ndarray) -> bool:
@@ -316,13 +322,34 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
             contrast, fraction, data_fraction = (fit[0], fit[1], fit[4]) if fit is not None else (math.nan,) * 3
             if ((misfit_bar is not None and data_fraction > misfit_bar)
                     or (residual_bar is not None and fraction > residual_bar)):
-                shadow_cell, shadow_fraction = _shadow_explained(crop, n, template, W, keep, data)
+                shadow_cell, shadow_fraction, seen = _shadow_explained(crop, n, template, W, keep, data)
                 if shadow_cell < data_fraction:
                     data_fraction, fraction = shadow_cell, min(fraction, shadow_fraction)
+                    W, correlation, data_fraction, fraction = _realign_in_shadow(
+                        seen, strip, crop, src, W, keep, cell_px, n, template, data,
+                        (correlation, data_fraction, fraction))
             refined = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W).reshape(4, 2) + [c0, r0]
             return Alignment(refined, True, correlation, contrast, fraction, occluded, data_fraction)
     W0 = cv2.getPerspectiveTransform(src.astype(np.float32), local.astype(np.float32))
     return _measured(unrefined, crop, template, W0, data)
+
+
+def _realign_in_shadow(seen: np.ndarray, strip: np.ndarray, crop: np.ndarray, src: np.ndarray, W: np.ndarray,
+                       keep: Optional[np.ndarray], cell_px: float, n: int, template: np.ndarray, data: np.ndarray,
+                       current: Tuple[float, float, float]) -> Tuple[np.ndarray, float, float, float]:
+    """Align again with the template as the fitted shadow shows it (``seen``): ECC corrects light
+    for the print as a whole, so a shadow's edge across it pulls the plain template's alignment
+    towards the edge. Kept only when the shadow model then fits at least as well; returns
+    (warp, correlation, worst data cell's misfit, RMS misfit)."""
+    start = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W).reshape(4, 2)
+    run = _run_ecc(seen, strip, crop, src, start, cell_px)
+    if run is None:
+        return (W,) + current
+    W2, correlation = run[0], run[1]
+    cell, fraction, _ = _shadow_explained(crop, n, template, W2, keep, data)
+    if cell > current[1] * 1.02:
+        return (W,) + current
+    return W2, correlation, cell, min(fraction, current[2])
 
 
 def _completed(quad: np.ndarray, k: int) -> np.ndarray:
