@@ -4,8 +4,8 @@ Renders seeded synthetic drone photos (``find_gcp.synthetic``) with exact truth,
 methods on the *same* decoded grayscale arrays and prints, side by side, recall per stratum,
 false detections, centre error, time per megapixel, and a block of targets with PASS/FAIL.
 
-    python bench/detect_strata.py                  # 160 photos, ~3 min on 2 cores
-    python bench/detect_strata.py --quick          # 16 photos, a smoke test (< 40 s)
+    python bench/detect_strata.py                  # 160 photos + 40 negatives, ~4 min on 2 cores
+    python bench/detect_strata.py --quick          # 16 photos + 4 negatives, a smoke test (< 1 min)
     python bench/detect_strata.py --scenes 300 --seed 2 --save /tmp/strata   # more, and keep them
 
 ``--save DIR`` writes each photo as PNG (lossless: exactly the pixels both methods saw, after
@@ -28,7 +28,10 @@ reaching 0-0.2 cells into the black border (the field failure: the stone merges 
 border and breaks the quad), 15 % a dark object 0.3-1 cell outside the quiet zone. Most scenes have look-alikes (dark squares
 with blobs, one light square inside, checkerboard and grid paving, markers of other
 dictionaries) and stones scattered on the ground. Every eighth scene is a *negative*: no
-survey marker at all, only ground, stones and look-alikes, for false detections per MP.
+survey marker at all, only ground, stones and look-alikes, for false detections per MP; since
+one false detection on the mix's 20 negatives (38 MP) is already 2.6 per 100 MP, ``--negatives``
+(40 by default) more are rendered after the mix, so the figure rests on 115 MP. They count only
+there: recall, false detections per 100 images and time are the mix's.
 
 Methods, on identical arrays:
 
@@ -107,6 +110,8 @@ class Scene:
     negative: bool
     #: (kind, centre, side_px) of each look-alike, to tell what a false detection sat on
     lookalikes: List[Tuple[str, Tuple[float, float], float]]
+    #: one of the extra negatives (``--negatives``): counted only in the false detections per MP
+    extra: bool = False
 
 
 # ---- scene composition ------------------------------------------------------------------------
@@ -194,11 +199,13 @@ def _shadow(rng, cam: Camera, specs: Sequence[MarkerSpec]) -> Shadow:
                   width_px=width)
 
 
-def compose(k: int, seed: int, dictionary: str, size: Tuple[int, int]):
-    """Everything of scene ``k``: camera, specs with their labels, stones, look-alikes, effects."""
+def compose(k: int, seed: int, dictionary: str, size: Tuple[int, int], negative: Optional[bool] = None):
+    """Everything of scene ``k``: camera, specs with their labels, stones, look-alikes, effects.
+    Every :data:`NEGATIVE_EVERY`-th scene is a negative, or as ``negative`` says."""
     rng = np.random.default_rng([seed, k])
     w, h = size
-    negative = k % NEGATIVE_EVERY == NEGATIVE_EVERY - 1
+    if negative is None:
+        negative = k % NEGATIVE_EVERY == NEGATIVE_EVERY - 1
     burn = BURNS[k % 3]
     blurred = (k // 3) % 2 == 1
     oblique = rng.random() < 0.25
@@ -279,10 +286,12 @@ def compose(k: int, seed: int, dictionary: str, size: Tuple[int, int]):
     return cam, ground, specs, labels, stones, lookalikes, effects, conditions
 
 
-def make_scene(args: Tuple[int, int, str, Tuple[int, int], Optional[str]]) -> Scene:
-    """Render scene ``k`` (in a worker process) and return its gray array and truth."""
-    k, seed, dictionary, size, save = args
-    cam, ground, specs, labels, stones, lookalikes, effects, cond = compose(k, seed, dictionary, size)
+def make_scene(args: Tuple[int, int, str, Tuple[int, int], Optional[str], bool]) -> Scene:
+    """Render scene ``k`` (in a worker process) and return its gray array and truth; an
+    ``extra`` scene is a negative whatever its index."""
+    k, seed, dictionary, size, save, extra = args
+    cam, ground, specs, labels, stones, lookalikes, effects, cond = compose(k, seed, dictionary, size,
+                                                                          True if extra else None)
     view = render_view(cam, specs, seed=seed * 1000 + k, ground=ground, effects=effects, occluders=stones,
                        lookalikes=lookalikes)
     light = np.ones((cam.height, cam.width), np.float32)
@@ -304,15 +313,16 @@ def make_scene(args: Tuple[int, int, str, Tuple[int, int], Optional[str]]) -> Sc
             {"scene": k, "conditions": cond, "markers": [asdict(t) for t in truths],
              "lookalikes": [{"kind": a, "centre": c, "side_px": s} for a, c, s in looks],
              "stones": len(stones)}, indent=1) + "\n")
-    return Scene(k, cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY), truths, cond["negative"], looks)
+    return Scene(k, cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY), truths, cond["negative"], looks, extra)
 
 
 def _init_worker() -> None:
     cv2.setNumThreads(1)
 
 
-def render_all(n: int, seed: int, dictionary: str, size, save: Optional[str], jobs: int) -> List[Scene]:
-    tasks = [(k, seed, dictionary, size, save) for k in range(n)]
+def render_all(n: int, extra: int, seed: int, dictionary: str, size, save: Optional[str], jobs: int) -> List[Scene]:
+    """Scenes 0..n-1 of the mix, then ``extra`` negatives (indices n..n+extra-1)."""
+    tasks = [(k, seed, dictionary, size, save, k >= n) for k in range(n + extra)]
     if jobs <= 1:
         return [make_scene(t) for t in tasks]
     with multiprocessing.get_context("spawn").Pool(jobs, initializer=_init_worker) as pool:
@@ -350,18 +360,22 @@ def find_gcp_method(dictionary: str) -> Callable[[np.ndarray], Found]:
 
 
 def run_methods(methods: Dict[str, Callable], scenes: Sequence[Scene], repeats: int):
-    """Detections of each method per scene (first run) and its summed per-image best time."""
+    """Detections of each method per scene (first run) and its summed per-image best time over
+    the mix (the extra negatives are run once, untimed)."""
     found = {name: [None] * len(scenes) for name in methods}
     best = {name: np.full(len(scenes), np.inf) for name in methods}
     for _ in range(repeats):
         for name, method in methods.items():
             for i, s in enumerate(scenes):
+                if s.extra and found[name][i] is not None:
+                    continue
                 t0 = time.perf_counter()
                 result = method(s.gray)
                 best[name][i] = min(best[name][i], time.perf_counter() - t0)
                 if found[name][i] is None:
                     found[name][i] = result
-    return found, {name: float(b.sum()) for name, b in best.items()}
+    timed = np.array([not s.extra for s in scenes], dtype=bool)
+    return found, {name: float(b[timed].sum()) for name, b in best.items()}
 
 
 # ---- scoring ------------------------------------------------------------------------------------
@@ -453,8 +467,10 @@ def report(scenes: Sequence[Scene], scores: Dict[str, Score], times: Dict[str, f
     mp = size[0] * size[1] / 1e6
     negatives = {s.index for s in scenes if s.negative}
     neg_mp = len(negatives) * mp
+    mix = [s for s in scenes if not s.extra]
+    in_mix = {s.index for s in mix}
 
-    print(f"\nrecall per stratum (visible survey markers in {len(scenes) - len(negatives)} scenes)")
+    print(f"\nrecall per stratum (visible survey markers in {len(mix) - len(negatives & in_mix)} scenes)")
     print(f"{'stratum':44}{'n':>6}  {'baseline':>14}  {'find-gcp':>14}  {'diff':>7}")
     recall, below = {}, []
     for label, mask in strata(truths):
@@ -466,13 +482,15 @@ def report(scenes: Sequence[Scene], scores: Dict[str, Score], times: Dict[str, f
             below.append(label)
         print(f"{label:44}{n:>6}  {kb:>6} {rb:>7.3f}  {ko:>6} {ro:>7.3f}  {ro - rb:>+7.3f}")
 
-    def per_100_images(f, keep=lambda x: True):
-        return 100 * sum(map(keep, f)) / len(scenes)
+    def per_100_images(f, keep=lambda x: True):  # over the mix: the extra negatives are not a survey's photos
+        return 100 * sum(keep(x) and x[0] in in_mix for x in f) / len(mix)
 
     def on_negatives(f):
         return 100 * sum(x[0] in negatives for x in f) / neg_mp if negatives else math.nan
 
-    print(f"\nfalse detections ({len(scenes)} images, {len(negatives)} without markers = {neg_mp:.1f} MP)")
+    extra = len(scenes) - len(mix)
+    print(f"\nfalse detections ({len(mix)} images of the mix" + (f" and {extra} extra negatives" if extra else "")
+          + f"; {len(negatives)} without markers = {neg_mp:.1f} MP; per 100 images: the mix only)")
     print(f"{'':44}{'baseline':>14}  {'find-gcp':>14}")
     _line("total", len(base.false), len(ours.false), "{:>14d}")
     _line("per 100 images", per_100_images(base.false), per_100_images(ours.false), "{:>14.2f}")
@@ -506,7 +524,7 @@ def report(scenes: Sequence[Scene], scores: Dict[str, Score], times: Dict[str, f
         mask = [t.shadow == shadow for t in truths]
         _line(f"RMS shadow {shadow}", rms(base, mask), rms(ours, mask))
 
-    total_mp = len(scenes) * mp
+    total_mp = len(mix) * mp
     ms = {n: 1000 * t / total_mp for n, t in times.items()}
     ratio = ms["find-gcp"] / ms["baseline"]
     print(f"\ndetection time, sum of per-image best of {repeats}, 1 OpenCV thread ({total_mp:.0f} MP; "
@@ -567,6 +585,8 @@ def save_misses(folder: Path, scenes: Sequence[Scene], scores: Dict[str, Score])
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--scenes", type=int, default=None, help="number of photos (default 160, --quick 16)")
+    ap.add_argument("--negatives", type=int, default=None,
+                    help="extra marker-free photos for the false detections per MP (default 40, --quick 4)")
     ap.add_argument("--quick", action="store_true", help="a small run for smoke tests")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--dictionary", default="DICT_3X3_32", help="survey dictionary (default: Find-GCP's 3x3, -d 99)")
@@ -577,6 +597,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     n = a.scenes if a.scenes is not None else 16 if a.quick else 160
     repeats = a.repeats if a.repeats is not None else 2 if a.quick else 3
+    extra = a.negatives if a.negatives is not None else 4 if a.quick else 40
     size = tuple(int(v) for v in a.size.lower().split("x"))
     dictionary = resolve_name(a.dictionary)
     if a.save:
@@ -586,9 +607,10 @@ def main(argv=None) -> int:
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
           f"OpenCV {cv2.__version__}, numpy {np.__version__}")
     print(f"scenes: {n} photos {size[0]}x{size[1]}, seed {a.seed}, dictionary {dictionary}, survey ids "
-          f"{min(SURVEY_IDS)}-{max(SURVEY_IDS)}, every {NEGATIVE_EVERY}th photo without markers")
+          f"{min(SURVEY_IDS)}-{max(SURVEY_IDS)}, every {NEGATIVE_EVERY}th photo without markers, "
+          f"and {extra} more without markers")
     t0 = time.perf_counter()
-    scenes = render_all(n, a.seed, dictionary, size, str(a.save) if a.save else None, max(1, min(2, a.jobs)))
+    scenes = render_all(n, extra, a.seed, dictionary, size, str(a.save) if a.save else None, max(1, min(2, a.jobs)))
     t_render = time.perf_counter() - t0
 
     cv2.setNumThreads(1)
@@ -597,7 +619,7 @@ def main(argv=None) -> int:
     scores = {name: score(scenes, found[name]) for name in methods}
     report(scenes, scores, times, size, t_render, repeats)
     if a.save:
-        print(f"\nsaved {n} scenes and {save_misses(a.save, scenes, scores)} crops of find-gcp misses to {a.save}")
+        print(f"\nsaved {n + extra} scenes and {save_misses(a.save, scenes, scores)} crops of find-gcp misses to {a.save}")
     print(f"\nwall time {time.perf_counter() - t_start:.0f} s")
     return 0
 

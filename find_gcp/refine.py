@@ -17,9 +17,11 @@ with a light patch that happens to read as an id) misfits some cell badly, a tru
 not. Before a read is judged on that, a shadow's straight soft edge across the print is tried
 as one more light term, since it too misfits the cells it crosses.
 
-Known limit: ECC corrects light for the print as a whole, so a shadow's edge across a print
-pulls the alignment by up to a pixel (``bench/detect_strata.py`` prints the centre error of that
-stratum apart).
+ECC corrects light for the print as a whole, so a shadow's edge across a print pulls the
+alignment towards the edge. When the shadow's edge explains a misfit, the marker is aligned
+again with the template as that shadow shows it (on the strata bench that takes the centre
+error of such prints from 0.24 to 0.20 px RMS); what is left is still the largest centre error
+there is (``bench/detect_strata.py`` prints that stratum apart).
 
 A stone lying on the quiet zone is not in the template and would pull the fit towards itself.
 After the first alignment the pixels of the quiet-zone strip that disagree with the template by
