@@ -327,6 +327,7 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
                 shadow_cell, shadow_fraction, seen = _shadow_explained(crop, n, template, W, keep, data)
                 if shadow_cell < data_fraction:
                     data_fraction, fraction = shadow_cell, min(fraction, shadow_fraction)
+                if shadow_cell <= data_fraction and _near_bars(data_fraction, fraction, misfit_bar, residual_bar):
                     W, correlation, data_fraction, fraction = _realign_in_shadow(
                         seen, strip, crop, src, W, keep, cell_px, n, template, data,
                         (correlation, data_fraction, fraction))
@@ -334,6 +335,16 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
             return Alignment(refined, True, correlation, contrast, fraction, occluded, data_fraction)
     W0 = cv2.getPerspectiveTransform(src.astype(np.float32), local.astype(np.float32))
     return _measured(unrefined, crop, template, W0, data)
+
+
+#: a read is aligned again in its shadow only when its misfits are within this factor of the
+#: bars it must clear: a look-alike far over them would be dropped however it aligned
+REALIGN_REACH = 1.25
+
+
+def _near_bars(cell: float, fraction: float, misfit_bar: Optional[float], residual_bar: Optional[float]) -> bool:
+    return ((misfit_bar is None or cell <= REALIGN_REACH * misfit_bar)
+            and (residual_bar is None or fraction <= REALIGN_REACH * residual_bar))
 
 
 def _realign_in_shadow(seen: np.ndarray, strip: np.ndarray, crop: np.ndarray, src: np.ndarray, W: np.ndarray,

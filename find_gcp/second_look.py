@@ -75,6 +75,11 @@ def _codes(dictionary: str) -> Tuple[np.ndarray, np.ndarray]:
     return np.array(rows), np.array(keys)
 
 
+@lru_cache(maxsize=64)
+def _marker_size(dictionary: str) -> int:
+    return dictionaries.info(dictionary).marker_size
+
+
 #: scales tried when a rejected quad's outer ring reads light: the quad is then the outline of
 #: the marker with (part of) its quiet zone, merged with light ground -- a grey print's 2-cell
 #: quiet zone makes a 3x3 marker's quad up to 1.8x too large
@@ -92,7 +97,7 @@ def read_quad(gray: np.ndarray, quad: np.ndarray, dictionary: str, border_bits: 
     d1, d2 = quad[1] - quad[0], quad[2] - quad[1]
     if d1[0] * d2[1] - d1[1] * d2[0] < 0:  # counter-clockwise on screen: the marker seen mirrored
         quad = quad[[0, 3, 2, 1]]
-    k = dictionaries.info(dictionary).marker_size
+    k = _marker_size(dictionary)
     n = k + 2 * border_bits
     read, ring_light, _ = _read_cells(gray, quad, dictionary, n, border_bits)
     if read is not None or not ring_light:
