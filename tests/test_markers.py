@@ -235,6 +235,21 @@ def test_suggestion_beats_the_first_ids_and_is_deterministic():
     assert suggest_ids("DICT_3X3_32", 4).min_distance > 1
 
 
+def test_suggestion_leaves_out_spot_like_ids_while_others_suffice():
+    # 12, 14 and 23 of the 3x3 set are a dark square with one light clump (look-alikes read as them)
+    for count in (6, 10, 16):
+        s = suggest_ids(99, count)
+        assert not {12, 14, 23} & set(s.ids)
+        assert not any("light clump" in w for w in s.warnings)
+    # 16 of the 29 others still differ by 2 cells or more, as the first 16 ids do
+    grids = [dictionaries.marker_bits(99, i) for i in suggest_ids(99, 16).ids]
+    assert min(brute_distance(a, b) for i, a in enumerate(grids) for b in grids[i + 1:]) >= 2
+    # 30 ids need one of them: it is named in a warning
+    s = suggest_ids(99, 30)
+    assert len({12, 14, 23} & set(s.ids)) == 1
+    assert any("light clump" in w for w in s.warnings)
+
+
 def test_suggest_count_is_checked():
     with pytest.raises(ConfigError, match="2-32"):
         suggest_ids(99, 33)

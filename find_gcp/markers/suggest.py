@@ -13,7 +13,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import List, Tuple
+from typing import List, Optional, Tuple
 
 import numpy as np
 
@@ -48,6 +48,14 @@ class Suggestion:
             out.append(f"these {len(self.ids)} markers of {self.dictionary} differ by a single cell: one misread "
                        "cell (sun glare, a leaf, dirt) can turn one of your GCPs into another; use fewer ids "
                        "or a larger dictionary")
+        spots = [i for i in self.ids if dictionaries.spot_like(self.dictionary, i)]
+        if spots:
+            which = f"id {spots[0]} is" if len(spots) == 1 else f"ids {', '.join(map(str, spots))} are"
+            out.append(f"{which} a dark square with one small light clump, which things on the ground can look "
+                       "like; reads of it must fit more closely, so lay it out on clean ground"
+                       if len(spots) == 1 else
+                       f"{which} dark squares with one small light clump, which things on the ground can look "
+                       "like; reads of them must fit more closely, so lay them out on clean ground")
         if self.dictionary_distance <= 1:
             out.append(f"in {self.dictionary} some markers differ by a single cell, so single-cell errors turn one "
                        "id into another; only lay out the suggested ids and treat reads of other ids as errors")
@@ -107,7 +115,8 @@ def _greedy(dist: np.ndarray, seed: int, threshold: int, count: int) -> List[int
 
 
 def suggest_ids(dictionary: str, count: int) -> Suggestion:
-    """``count`` ids of ``dictionary`` with the largest minimum mutual distance we can find.
+    """``count`` ids of ``dictionary`` with the largest minimum mutual distance we can find,
+    leaving out spot-like ids (``dictionaries.spot_like``) while the others suffice.
 
     Search: for each distance from the largest possible down, try greedy first-fit picks from
     each of the first ids as seed; the first distance at which one seed reaches ``count`` ids
@@ -118,18 +127,38 @@ def suggest_ids(dictionary: str, count: int) -> Suggestion:
     info = dictionaries.info(name)
     if not 2 <= count <= info.n_markers:
         raise ConfigError(f"--suggest needs 2-{info.n_markers} ids for {name} (it has {info.n_markers} markers), got {count}")
-    dist = distance_matrix(name)
-    whole = int(dist.min())
+    full = distance_matrix(name)
+    whole = int(full.min())
     bits = info.marker_size ** 2
-    seeds = range(min(info.n_markers, _MAX_SEEDS))
+    # Spot-like ids (one small clump of white cells) are what a dark square with a light spot on
+    # the ground reads as: left out while enough others remain, at any distance.
+    spots = [i for i in range(info.n_markers) if dictionaries.spot_like(name, i)]
+    spotless = full.copy()
+    spotless[spots, :] = 0
+    spotless[:, spots] = 0
+    others = [i for i in range(info.n_markers) if i not in spots]
+    if count <= len(others):
+        ids = _search(spotless, [i for i in others if i < _MAX_SEEDS], count, bits, whole)
+        if ids is not None:
+            return Suggestion(name, ids, set_distance(name, list(ids)), whole, bits)
+    ids = _search(full, range(min(info.n_markers, _MAX_SEEDS)), count, bits, whole)
+    if count > len(others):
+        # as few spot-like ids as it takes, unless they would buy a larger distance
+        fewest = tuple(sorted(others + spots[:count - len(others)]))
+        if ids is None or set_distance(name, list(ids)) <= set_distance(name, list(fewest)):
+            ids = fewest
+    if ids is None:  # every set has at least the whole dictionary's distance: the first ids will do
+        ids = tuple(range(count))
+    return Suggestion(name, ids, set_distance(name, list(ids)), whole, bits)
+
+
+def _search(dist: np.ndarray, seeds, count: int, bits: int, whole: int) -> Optional[Tuple[int, ...]]:
+    """The first greedy pick of ``count`` ids, from the largest distance down (None: none)."""
     for threshold in range(bits, 0, -1):
         if threshold < whole:
             break
         for seed in seeds:
             chosen = _greedy(dist, seed, threshold, count)
             if len(chosen) == count:
-                ids = tuple(sorted(chosen))
-                return Suggestion(name, ids, set_distance(name, list(ids)), whole, bits)
-    # every set has at least the whole dictionary's distance: the first ids will do
-    ids = tuple(range(count))
-    return Suggestion(name, ids, set_distance(name, list(ids)), whole, bits)
+                return tuple(sorted(chosen))
+    return None
