@@ -193,8 +193,8 @@ def marker_blobs(gray: np.ndarray) -> List[np.ndarray]:
     whole or merged with whatever touches them (a stone on the quiet zone), found without any
     quad test.
 
-    The photo is thresholded (adaptive, :data:`BLOB_WINDOW_PX`) at full resolution, in the
-    regions where ink meets paper (:func:`_print_regions`), and at half resolution (where the
+    The photo is thresholded (adaptive, :data:`BLOB_WINDOW_PX`) in the regions where ink meets
+    paper (:func:`_print_regions`), at full resolution and at half resolution (where the
     window spans twice the ground, for markers whose cells are wider than a full-resolution
     window); contours are traced with their holes (``RETR_CCOMP``). A
     marker's white cells are holes of its dark blob, a sizeable fraction of the blob; ground
@@ -207,8 +207,9 @@ def marker_blobs(gray: np.ndarray) -> List[np.ndarray]:
     for c0, r0, c1, r1 in _print_regions(half):
         for outline in _blobs(gray[r0:r1, c0:c1], 1.0, BLOB_MIN_PX):
             outlines.append(outline + (c0, r0))
-    for outline in _blobs(half, 2.0, HALF_MIN_PX):
-        outlines.append(outline * 2.0 + 0.5)  # half-resolution pixel centres to full resolution
+        h0, g0 = c0 // 2, r0 // 2
+        for outline in _blobs(half[g0:(r1 + 1) // 2, h0:(c1 + 1) // 2], 2.0, HALF_MIN_PX):
+            outlines.append((outline + (h0, g0)) * 2.0 + 0.5)  # half-resolution pixel centres to full resolution
     return outlines
 
 
@@ -216,7 +217,8 @@ def _print_regions(half: np.ndarray) -> List[Tuple[int, int, int, int]]:
     """Full-resolution boxes (c0, r0, c1, r1) around every place where ink meets paper, found at
     half resolution: the neighbourhood's darkest pixel is at most :data:`MAX_INK_RATIO` of its
     brightest, and they are :data:`MIN_BLOB_CONTRAST` apart. Most ground has neither, so the
-    full-resolution blob pass runs on a small part of a survey photo."""
+    blob passes run on a small part of a survey photo (on 20 MP photos the half-resolution pass
+    over the whole photo cost a third of OpenCV's detection)."""
     kernel = np.ones((REGION_KERNEL, REGION_KERNEL), np.uint8)
     lo, hi = cv2.erode(half, kernel), cv2.dilate(half, kernel)
     # OpenCV's own element-wise operations: numpy's would cost more than the pass they save
