@@ -91,7 +91,7 @@ def _marker_to_template(p: int) -> np.ndarray:
     return np.array([[p, 0, offset], [0, p, offset], [0, 0, 1]], dtype=np.float64)
 
 
-@lru_cache(maxsize=512)
+@lru_cache(maxsize=1024)
 def _template(cells_key: bytes, n: int, p: int, blur_key: int, border: int) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(template 0..1 float32, quiet-zone strip mask uint8, data-cell index per pixel (-1 outside
     the data cells)) for one cell pattern, ``p`` px per cell, blur (sigma in template px x 100)
@@ -292,8 +292,9 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
         return unrefined
     p = int(np.clip(round(cell_px), MIN_PX_PER_CELL, MAX_PX_PER_CELL))
     sigma_t = blur_px * p / cell_px
+    # blur to a tenth of a template pixel: coarser steps made the fit jump with the marker's size
     template, strip, data = _template(np.ascontiguousarray(cells, dtype=bool).tobytes(), n, p,
-                                      int(round(sigma_t * 2)) * 50, border_bits)
+                                      int(round(sigma_t * 10)) * 10, border_bits)
 
     # Crop around the marker with room for the quiet zone and the alignment to move.
     pad = (QUIET_CELLS + 1.0) * cell_px + 3

@@ -146,10 +146,9 @@ def test_tiny_and_blank_images_give_nothing_and_do_not_fail(shape):
 
 
 @pytest.mark.parametrize("marker_id", [12, 14, 23])
-@pytest.mark.parametrize("side, blur", [(16, 0.8), (24, 0.8), (32, 1.2), (40, 0.5)])
+@pytest.mark.parametrize("side, blur", [(16, 0.8), (24, 1.2), (32, 1.2), (40, 0.5)])
 def test_spot_like_ids_are_still_read_when_printed(marker_id, side, blur):
-    # their tighter misfit bar must not lose real prints, grey or white (a blurred one of some
-    # sizes can misfit more than it: the strata bench counts that cost)
+    # their tighter misfit bar must not lose real prints, small and blurred, grey or white
     for white, quiet in ((95.0, 2.0), (235.0, 1.0)):
         view = render_marker_patch(side, (60.4, 59.7), size=(120, 120), marker_id=marker_id, dictionary="DICT_3X3_32",
                                    rotation_deg=21, white=white, quiet_zone_cells=quiet, background="textured",

@@ -115,3 +115,17 @@ def test_a_shadow_edge_across_the_print_is_not_taken_for_a_look_alike():
     # a linear light model leaves the step's misfit in the cells it crosses; the step model takes it
     assert max(worst_shadow) < 0.22 < max(worst_plain)
     assert all(s <= p for s, p in zip(worst_shadow, worst_plain))
+
+
+def test_the_fit_changes_smoothly_with_the_markers_size():
+    # the template's blur follows the photo's pixel size; rounded in half-pixel steps it jumped
+    # (a 22 px white print blurred by 1.5 px misfit 0.30, a 23 px one 0.12); what is left is the
+    # step from 4 to 5 template pixels per cell at 22.5 px
+    misfits = []
+    for side in np.arange(21.0, 27.01, 0.5):
+        img, truth = patch(side, (60.4, 59.7), 5, blur=1.5, tilt=(0.0, 0.0), seed=12)
+        a = align_marker(img, jitter(truth.corners, 0.3, seed=1), marker_cells("DICT_3X3_32", 5))
+        assert a.refined
+        misfits.append(a.data_residual)
+    assert np.max(np.abs(np.diff(misfits))) < 0.08, np.round(misfits, 3)
+    assert max(misfits) < 0.22
