@@ -257,9 +257,10 @@ PRESETS: Dict[str, Dict[str, Any]] = {
         "align_template": True,
         # false ids: in the 3x3 set most ids are one cell apart, and a quarter of all 3x3 patterns
         # are some id, so a misread cell or a dark square with a light patch (a look-alike) reads
-        # as a marker. A read must clear both bars; on bench/detect_strata.py they cut false reads
-        # from 74 to 5 in 160 photos for 1.5 % of true ones (0.25 lets 8 through, 0.20 loses
-        # 12-16 px markers).
+        # as a marker. A read must clear both bars (spot-like ids a tighter misfit, see
+        # SPOT_MISFIT_FACTOR); on bench/detect_strata.py they cut false reads from 80 to 1 in the
+        # 160 photos of the mix for 0.9 % of true ones (a misfit of 0.25 lets more through, 0.20
+        # loses 12-16 px markers).
         "min_decode_margin": 0.05,
         "max_cell_misfit": 0.22,
         # markers OpenCV misses (small on bright ground, grey quiet zone merged with soil) or
