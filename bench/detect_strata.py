@@ -406,15 +406,15 @@ def score(scenes: Sequence[Scene], found: Sequence[Found]) -> Score:
             if any(t.marker_id == marker_id and math.hypot(col - t.centre[0], row - t.centre[1]) < t.side_px / 2
                    for t in cut):
                 continue
-            false.append((s.index, marker_id, marker_id in SURVEY_IDS, _where(s, col, row)))
+            false.append((s.index, marker_id, marker_id in SURVEY_IDS, _where(s, marker_id, col, row)))
         hits.extend(mine)
     return Score(hits, false)
 
 
-def _where(scene: Scene, col: float, row: float) -> str:
+def _where(scene: Scene, marker_id: int, col: float, row: float) -> str:
     for t in scene.truths:
         if math.hypot(col - t.centre[0], row - t.centre[1]) < t.side_px / 2:
-            return "a survey marker (wrong id)"
+            return "a survey marker (twice)" if t.marker_id == marker_id else "a survey marker (wrong id)"
     for kind, (c, r), side in scene.lookalikes:
         if math.hypot(col - c, row - r) < side * 0.75:
             return f"look-alike: {kind}"
