@@ -11,8 +11,8 @@ brightness and contrast, so grey prints, shadow and burnt whites need no level e
 
 The fit is then measured photometrically: the photo, warped into the template's frame, is
 regressed on the template (``photo = black + contrast * template``, both allowed to vary
-linearly across the print, plus a bend of the tone curve for burnt whites), which gives the contrast in grey levels, the RMS residual as a
-fraction of that contrast, and the residual of the worst data cell: a look-alike (a dark square
+linearly across the print, plus a bend of the tone curve for burnt whites), which gives the
+contrast in grey levels, the RMS residual as a fraction of that contrast, and the residual of the worst data cell: a look-alike (a dark square
 with a light patch that happens to read as an id) misfits some cell badly, a true marker does
 not. Before a read is judged on that, a shadow's straight soft edge across the print is tried
 as one more light term, since it too misfits the cells it crosses.
@@ -326,12 +326,12 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
             if ((misfit_bar is not None and data_fraction > misfit_bar)
                     or (residual_bar is not None and fraction > residual_bar)):
                 shadow_cell, shadow_fraction, seen = _shadow_explained(crop, n, template, W, keep, data)
-                if shadow_cell < data_fraction:
+                if shadow_cell < data_fraction:  # the shadow explains it
                     data_fraction, fraction = shadow_cell, min(fraction, shadow_fraction)
-                if shadow_cell <= data_fraction and _near_bars(data_fraction, fraction, misfit_bar, residual_bar):
-                    W, correlation, data_fraction, fraction = _realign_in_shadow(
-                        seen, strip, crop, src, W, keep, cell_px, n, template, data,
-                        (correlation, data_fraction, fraction))
+                    if _near_bars(data_fraction, fraction, misfit_bar, residual_bar):
+                        W, correlation, data_fraction, fraction = _realign_in_shadow(
+                            seen, strip, crop, src, W, keep, cell_px, n, template, data,
+                            (correlation, data_fraction, fraction))
             refined = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W).reshape(4, 2) + [c0, r0]
             return Alignment(refined, True, correlation, contrast, fraction, occluded, data_fraction)
     W0 = cv2.getPerspectiveTransform(src.astype(np.float32), local.astype(np.float32))
@@ -344,6 +344,7 @@ REALIGN_REACH = 1.25
 
 
 def _near_bars(cell: float, fraction: float, misfit_bar: Optional[float], residual_bar: Optional[float]) -> bool:
+    """True when both misfits are within :data:`REALIGN_REACH` of their bars (None: no bar)."""
     return ((misfit_bar is None or cell <= REALIGN_REACH * misfit_bar)
             and (residual_bar is None or fraction <= REALIGN_REACH * residual_bar))
 
@@ -363,7 +364,7 @@ def _realign_in_shadow(seen: np.ndarray, strip: np.ndarray, crop: np.ndarray, sr
     cell, fraction, _ = _shadow_explained(crop, n, template, W2, keep, data)
     if cell > current[1] * 1.02:
         return (W,) + current
-    return W2, correlation, cell, min(fraction, current[2])
+    return W2, correlation, cell, fraction
 
 
 def _completed(quad: np.ndarray, k: int) -> np.ndarray:
