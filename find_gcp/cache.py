@@ -9,9 +9,9 @@ must restart where it stopped and still write byte-identical outputs. So:
 - A torn last line (no newline, or not JSON) is ignored and cut off before appending, so the
   next line does not glue onto it.
 - An entry is used only when the image's (absolute path, size, mtime_ns) and the *settings key*
-  match. The settings key hashes ``DetectorConfig.to_dict()``, the OpenCV version and
-  :data:`CACHE_VERSION`: change any detection setting, or upgrade OpenCV, and every entry
-  made under the old settings is simply not found (it is dropped at the next compaction).
+  match. The settings key hashes ``DetectorConfig.to_dict()``, the OpenCV version, find-gcp's
+  version and :data:`CACHE_VERSION`: change any detection setting, upgrade OpenCV or find-gcp,
+  and every entry made before is simply not found (it is dropped at the next compaction).
 - Floats go through JSON, which writes ``repr`` and reads it back exactly, so a cached result is
   equal to a fresh one to the last bit.
 - Only images that were read are cached: a permission error or a half-copied file is retried on
@@ -34,8 +34,10 @@ from .types import ImageResult, MarkerDetection, Problem
 
 logger = logging.getLogger(__name__)
 
-#: bump when the line layout or the meaning of a cached result changes
-CACHE_VERSION = 2
+#: bump when the line layout or the meaning of a cached result changes, or when the detector
+#: reports something else for the same photo and settings (3: spot-like ids, shadowed
+#: re-alignment, the tone term and the finer template blur)
+CACHE_VERSION = 3
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]
@@ -45,8 +47,10 @@ def settings_key(config: DetectorConfig) -> str:
     """What decides a detection result besides the image itself, as a short hash."""
     import cv2
 
-    blob = json.dumps({"config": config.to_dict(), "opencv": cv2.__version__, "cache": CACHE_VERSION},
-                      sort_keys=True)
+    from . import __version__
+
+    blob = json.dumps({"config": config.to_dict(), "opencv": cv2.__version__, "find_gcp": __version__,
+                       "cache": CACHE_VERSION}, sort_keys=True)
     return hashlib.sha256(blob.encode("utf-8")).hexdigest()[:16]
 
 

@@ -173,3 +173,15 @@ def test_kill_9_at_random_moments_then_resume_gives_identical_outputs(flight, re
     assert outputs(tmp_path) == reference
     s = summary(tmp_path)
     assert s["images"]["from_cache"] + s["images"]["processed"] == 10 and s["images"]["from_cache"] >= 2
+
+
+def test_another_find_gcp_version_does_not_reuse_the_cache(monkeypatch):
+    # an upgrade may report other detections for the same photo and settings
+    import find_gcp
+    from find_gcp.cache import settings_key
+
+    config = preset_config()
+    before = settings_key(config)
+    assert settings_key(config) == before
+    monkeypatch.setattr(find_gcp, "__version__", find_gcp.__version__ + ".post1")
+    assert settings_key(config) != before
