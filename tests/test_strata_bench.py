@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
-strata = pytest.importorskip("detect_strata")
+import detect_strata as strata  # noqa: E402  (a script in bench/, not a package)
 
 
 def test_every_eighth_scene_and_every_extra_one_is_marker_free():
