@@ -219,9 +219,10 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
     if use.sum() < 0.5 * template.size or not (labels >= 0).any():
         return math.inf, math.inf, None
     y = warped.ravel()[use].astype(np.float64)
-    t = template.ravel()[use].astype(np.float64)
-    base = np.stack([f.ravel()[use] for f in _light_basis(h, w)])  # (3, N)
-    steps = _shadow_steps(h, w, n + 2 * QUIET_CELLS)[:, use]  # (S, N)
+    tt = template.ravel().astype(np.float64)
+    light = np.stack([f.ravel() for f in _light_basis(h, w)])  # (3, h * w)
+    all_steps = _shadow_steps(h, w, n + 2 * QUIET_CELLS)  # (S, h * w)
+    t, base, steps = tt[use], light[:, use], all_steps[:, use]  # on the pixels used: (N,), (3, N), (S, N)
     # Normal equations of [light (3), template x light (3), step, template x step] for every
     # step at once: the 6x6 block without the step is shared, the rest are matrix products.
     F = np.vstack([base, t * base])  # (6, N)
@@ -255,9 +256,7 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
     best = int(np.argmin(worst))
     resid = residual(slice(best, best + 1), slice(None))
     # the same model over every template pixel: the template as this light would show it
-    light = np.stack([f.ravel() for f in _light_basis(h, w)])
-    tt, step = template.ravel().astype(np.float64), _shadow_steps(h, w, n + 2 * QUIET_CELLS)[best]
-    c = coef[best]
+    c, step = coef[best], all_steps[best]
     seen = c[:3] @ light + c[6] * step + tt * (c[3:6] @ light + c[7] * step)
     return (float(np.sqrt(worst[best])), float(np.sqrt(np.mean(np.square(resid)))),
             seen.reshape(h, w).astype(np.float32))
