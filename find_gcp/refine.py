@@ -92,13 +92,26 @@ def _marker_to_template(p: int) -> np.ndarray:
 
 
 @lru_cache(maxsize=1024)
-def _template(cells_key: bytes, n: int, p: int, blur_key: int, border: int) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _template(cells_key: bytes, n: int, p: int, blur_key: int,
+              border: int) -> Tuple[np.ndarray, np.ndarray, np.ndarray, Tuple[np.ndarray, np.ndarray]]:
     """(template 0..1 float32, quiet-zone strip mask uint8, data-cell index per pixel (-1 outside
-    the data cells)) for one cell pattern, ``p`` px per cell, blur (sigma in template px x 100)
-    and border width in cells.
-
-    Rendered 4x4 supersampled so cell edges are area-weighted like a camera's pixels.
+    the data cells), its :func:`_design`) for one cell pattern, ``p`` px per cell, blur (sigma in
+    template px x 100) and border width in cells. The sharp template and the masks are cached
+    apart: the blur key varies with every marker's size, they do not.
     """
+    template = _sharp_template(cells_key, n, p)
+    sigma = blur_key / 100.0
+    if sigma > 0.05:
+        template = cv2.GaussianBlur(template, (0, 0), sigma)
+    strip, data = _template_masks(n, p, border)
+    template = np.ascontiguousarray(template, dtype=np.float32)
+    return template, strip, data, _design(template)
+
+
+@lru_cache(maxsize=512)
+def _sharp_template(cells_key: bytes, n: int, p: int) -> np.ndarray:
+    """The unblurred template, rendered 4x4 supersampled so cell edges are area-weighted like a
+    camera's pixels (read-only)."""
     cells = np.frombuffer(cells_key, dtype=bool).reshape(n, n)
     size = int(round((n + 2 * QUIET_CELLS) * p))
     ss = 4
@@ -110,17 +123,25 @@ def _template(cells_key: bytes, n: int, p: int, blur_key: int, border: int) -> T
     value = np.ones(uu.shape, dtype=np.float32)
     value[inside] = cells[iv[inside], iu[inside]]
     template = value.reshape(size, ss, size, ss).mean(axis=(1, 3))
-    sigma = blur_key / 100.0
-    if sigma > 0.05:
-        template = cv2.GaussianBlur(template, (0, 0), sigma)
+    template.setflags(write=False)
+    return template
+
+
+@lru_cache(maxsize=64)
+def _template_masks(n: int, p: int, border: int) -> Tuple[np.ndarray, np.ndarray]:
+    """(quiet-zone strip mask uint8, data-cell index per pixel, -1 outside the data cells) of the
+    template of an ``n``-cell marker at ``p`` px per cell (read-only)."""
+    size = int(round((n + 2 * QUIET_CELLS) * p))
     centre_px = (np.arange(size) + 0.5) / p - QUIET_CELLS
     cu, cv_ = np.meshgrid(centre_px, centre_px)
-    strip = ~((cu >= 0) & (cu < n) & (cv_ >= 0) & (cv_ < n))
+    strip = (~((cu >= 0) & (cu < n) & (cv_ >= 0) & (cv_ < n))).astype(np.uint8)
     inner = n - 2 * border
     iu_c, iv_c = np.floor(cu).astype(np.int64) - border, np.floor(cv_).astype(np.int64) - border
     in_data = (iu_c >= 0) & (iu_c < inner) & (iv_c >= 0) & (iv_c < inner)
     data = np.where(in_data, iv_c * inner + iu_c, -1)  # data cell index of each pixel, -1 outside
-    return np.ascontiguousarray(template, dtype=np.float32), strip.astype(np.uint8), data
+    for a in (strip, data):
+        a.setflags(write=False)
+    return strip, data
 
 
 @lru_cache(maxsize=64)
@@ -142,13 +163,26 @@ def _in_template_frame(crop: np.ndarray, W: np.ndarray, shape: Tuple[int, int]) 
                                borderMode=cv2.BORDER_CONSTANT, borderValue=-1.0)
 
 
+def _design(template: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """The regressors of :func:`_photometric` over every template pixel, (h * w, 7) float64, and
+    their normal matrix (7, 7): the light factors, the template times each, the template squared."""
+    light = [f.ravel() for f in _light_basis(*template.shape)]
+    t = template.ravel().astype(np.float64)
+    basis = np.stack(light + [t * f for f in light] + [t * t], axis=-1)
+    gram = basis.T @ basis
+    for a in (basis, gram):
+        a.setflags(write=False)
+    return basis, gram
+
+
 def _photometric(crop: np.ndarray, template: np.ndarray, W: np.ndarray, keep: Optional[np.ndarray],
-                 data: Optional[np.ndarray] = None):
+                 data: Optional[np.ndarray] = None, design: Optional[Tuple[np.ndarray, np.ndarray]] = None):
     """Regress the photo (warped into template frame) on the template under a light model:
     ``photo = sum(a_i L_i) + template * sum(b_i L_i) + c * template**2`` for the light factors
     ``L_i`` of :func:`_light_basis`, so black level and contrast may vary across the print, and
     the tone curve may bend: sun burn saturates a print's whites and bleeds them into the black
     cells, so the blurred edges of the photo are not a straight function of the template's.
+    ``design`` is the template's :func:`_design` when it is at hand (cached with the template).
 
     Returns (contrast at the centre, residual fraction, per-template-pixel residual in local
     contrast units, valid mask, worst data cell's residual fraction) or None when too few
@@ -158,20 +192,27 @@ def _photometric(crop: np.ndarray, template: np.ndarray, W: np.ndarray, keep: Op
     warped = _in_template_frame(crop, W, template.shape)
     valid = warped >= 0
     use = valid if keep is None else (valid & keep)
-    if use.sum() < 0.5 * template.size:
+    n_used = int(use.sum())
+    if n_used < 0.5 * template.size:
         return None
-    light = list(_light_basis(h, w))
-    basis = np.stack(light + [template * f for f in light] + [template * template], axis=-1)
-    A = basis[use].astype(np.float64)
+    basis, gram = design if design is not None else _design(template)
+    y = warped.reshape(-1).astype(np.float64)
+    if n_used == template.size:  # the usual case: the normal matrix is the template's own
+        rhs = basis.T @ y
+    else:
+        flat = use.reshape(-1)
+        A = basis[flat]
+        gram, rhs = A.T @ A, A.T @ y[flat]
     # normal equations: a small system, and no threaded LAPACK call to contend with worker processes
-    coef = np.linalg.solve(A.T @ A + 1e-9 * np.eye(A.shape[1]), A.T @ warped[use].astype(np.float64))
+    coef = np.linalg.solve(gram + 1e-9 * np.eye(gram.shape[0]), rhs)
+    light = _light_basis(h, w)
     k = len(light)
     # white minus black where the template is 1: the linear term plus the tone term
     local_contrast = sum(c * f for c, f in zip(coef[k:2 * k], light)) + coef[-1]
     contrast = float(local_contrast[h // 2, w // 2])
     if not contrast > 1.0:
         return None
-    resid = (warped - basis @ coef) / np.maximum(local_contrast, 1.0)
+    resid = (warped - (basis @ coef).reshape(h, w)) / np.maximum(local_contrast, 1.0)
     fraction = float(np.sqrt(np.mean(np.square(resid[use]))))
     return contrast, fraction, resid, valid, _worst_cell(resid, use, data)
 
@@ -292,7 +333,7 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
     p = int(np.clip(round(cell_px), MIN_PX_PER_CELL, MAX_PX_PER_CELL))
     sigma_t = blur_px * p / cell_px
     # blur to a tenth of a template pixel: coarser steps made the fit jump with the marker's size
-    template, strip, data = _template(np.ascontiguousarray(cells, dtype=bool).tobytes(), n, p,
+    template, strip, data, design = _template(np.ascontiguousarray(cells, dtype=bool).tobytes(), n, p,
                                       int(round(sigma_t * 10)) * 10, border_bits)
 
     # Crop around the marker with room for the quiet zone and the alignment to move.
@@ -315,15 +356,16 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
     # completion of the other three.
     starts = [local] + ([_completed(local, k) for k in range(4)] if retry_corners else [])
     for k, start in enumerate(starts):
-        run = _run_ecc(template, strip, crop, src, start, cell_px)
+        run = _run_ecc(template, strip, crop, src, start, cell_px, design)
         if run is not None:
             W, correlation, occluded, keep = run
             if k:
                 logger.debug("marker aligned after replacing corner %d", k - 1)
-            fit = _photometric(crop, template, W, keep, data)
+            fit = _photometric(crop, template, W, keep, data, design)
             contrast, fraction, data_fraction = (fit[0], fit[1], fit[4]) if fit is not None else (math.nan,) * 3
-            if ((misfit_bar is not None and data_fraction > misfit_bar)
-                    or (residual_bar is not None and fraction > residual_bar)):
+            if (((misfit_bar is not None and data_fraction > misfit_bar)
+                    or (residual_bar is not None and fraction > residual_bar))
+                    and _near_bars(data_fraction, fraction, misfit_bar, residual_bar, SHADOW_REACH)):
                 shadow_cell, shadow_fraction, seen = _shadow_explained(crop, n, template, W, keep, data)
                 if shadow_cell < data_fraction:  # the shadow explains it
                     data_fraction, fraction = shadow_cell, min(fraction, shadow_fraction)
@@ -334,18 +376,23 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
             refined = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W).reshape(4, 2) + [c0, r0]
             return Alignment(refined, True, correlation, contrast, fraction, occluded, data_fraction)
     W0 = cv2.getPerspectiveTransform(src.astype(np.float32), local.astype(np.float32))
-    return _measured(unrefined, crop, template, W0, data)
+    return _measured(unrefined, crop, template, W0, data, design)
 
 
+#: a shadow's edge is tried only on reads whose misfits are within this factor of the bars they
+#: must clear: a third of the reads tried on the strata bench were further off, and none of them
+#: was brought under its bars (at 2.5 one true marker of 3320 was lost)
+SHADOW_REACH = 3.0
 #: a read is aligned again in its shadow only when its misfits are within this factor of the
 #: bars it must clear: a look-alike far over them would be dropped however it aligned
 REALIGN_REACH = 1.25
 
 
-def _near_bars(cell: float, fraction: float, misfit_bar: Optional[float], residual_bar: Optional[float]) -> bool:
-    """True when both misfits are within :data:`REALIGN_REACH` of their bars (None: no bar)."""
-    return ((misfit_bar is None or cell <= REALIGN_REACH * misfit_bar)
-            and (residual_bar is None or fraction <= REALIGN_REACH * residual_bar))
+def _near_bars(cell: float, fraction: float, misfit_bar: Optional[float], residual_bar: Optional[float],
+               reach: float = REALIGN_REACH) -> bool:
+    """True when both misfits are within ``reach`` of their bars (None: no bar)."""
+    return ((misfit_bar is None or cell <= reach * misfit_bar)
+            and (residual_bar is None or fraction <= reach * residual_bar))
 
 
 def _realign_in_shadow(seen: np.ndarray, strip: np.ndarray, crop: np.ndarray, src: np.ndarray, W: np.ndarray,
@@ -374,9 +421,11 @@ def _completed(quad: np.ndarray, k: int) -> np.ndarray:
 
 
 def _run_ecc(template: np.ndarray, strip: np.ndarray, crop: np.ndarray, src: np.ndarray, start: np.ndarray,
-             cell_px: float) -> Optional[Tuple[np.ndarray, float, float, Optional[np.ndarray]]]:
+             cell_px: float, design: Optional[Tuple[np.ndarray, np.ndarray]] = None,
+             ) -> Optional[Tuple[np.ndarray, float, float, Optional[np.ndarray]]]:
     """Align from one starting quad: (warp template->crop, correlation, occluded fraction,
-    template pixels kept), or None if ECC fails or its result is not trusted."""
+    template pixels kept), or None if ECC fails or its result is not trusted. ``design``: the
+    template's :func:`_design`, when cached."""
     W = cv2.getPerspectiveTransform(src.astype(np.float32), start.astype(np.float32)).astype(np.float32)
     mask = None
     correlation = math.nan
@@ -389,7 +438,7 @@ def _run_ecc(template: np.ndarray, strip: np.ndarray, crop: np.ndarray, src: np.
             return None
         if attempt == 1 or correlation >= CLEAN_CORRELATION:
             break
-        fit = _photometric(crop, template, W.astype(np.float64), None)
+        fit = _photometric(crop, template, W.astype(np.float64), None, design=design)
         if fit is None:
             break
         resid, valid = fit[2], fit[3]
@@ -415,9 +464,9 @@ def _run_ecc(template: np.ndarray, strip: np.ndarray, crop: np.ndarray, src: np.
 
 
 def _measured(unrefined: Alignment, crop: np.ndarray, template: np.ndarray, W0: np.ndarray,
-              data: np.ndarray) -> Alignment:
+              data: np.ndarray, design: Tuple[np.ndarray, np.ndarray]) -> Alignment:
     """OpenCV's corners, with contrast and residuals measured there."""
-    fit = _photometric(crop, template, W0.astype(np.float64), None, data)
+    fit = _photometric(crop, template, W0.astype(np.float64), None, data, design)
     if fit is None:
         return unrefined
     return Alignment(unrefined.corners, False, math.nan, fit[0], fit[1], 0.0, fit[4])

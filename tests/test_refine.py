@@ -107,7 +107,8 @@ def test_a_shadow_edge_across_the_print_is_not_taken_for_a_look_alike():
         truth = view.markers[0]
         cells = marker_cells("DICT_3X3_32", truth.marker_id)
         plain = align_marker(img, np.asarray(truth.corners), cells)
-        allowed = align_marker(img, np.asarray(truth.corners), cells, misfit_bar=0.0)
+        # the drone preset's bar: the step is tried on reads over it (and within SHADOW_REACH of it)
+        allowed = align_marker(img, np.asarray(truth.corners), cells, misfit_bar=0.22)
         # (the centre is not asserted: a shadow's edge pulls the alignment by up to a pixel, since
         # ECC corrects light for the print as a whole; a known limit, see bench/detect_strata.py)
         worst_plain.append(plain.data_residual)
