@@ -23,7 +23,7 @@ import os
 import re
 from dataclasses import dataclass, fields
 from functools import lru_cache
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple, Union
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
 
 import cv2
 import numpy as np
@@ -408,12 +408,21 @@ def sample_cells(gray: np.ndarray, corners: np.ndarray, cells: int, margin: floa
     Each cell is sampled on a 4x4 grid inside its central part (``margin`` of the cell ignored on
     every side, so blur across cell edges matters little), bilinearly interpolated.
     """
+    return sample_cells_of(gray, [corners], cells, margin)[0]
+
+
+def sample_cells_of(gray: np.ndarray, quads: Sequence[np.ndarray], cells: int, margin: float = 0.25) -> np.ndarray:
+    """:func:`sample_cells` of many quads at once, (len(quads), cells, cells): one remap for all."""
     src = np.array([[0, 0], [cells, 0], [cells, cells], [0, cells]], dtype=np.float32)
-    H = cv2.getPerspectiveTransform(src, np.asarray(corners, dtype=np.float32))
     k = _SUB * cells
-    pts = cv2.perspectiveTransform(_cell_grid(cells, margin), H).reshape(k, k, 2).astype(np.float32)
+    grid = _cell_grid(cells, margin)
+    pts = np.empty((len(quads), k * k, 2), dtype=np.float32)
+    for i, corners in enumerate(quads):
+        H = cv2.getPerspectiveTransform(src, np.asarray(corners, dtype=np.float32).reshape(4, 2))
+        pts[i] = cv2.perspectiveTransform(grid, H).reshape(k * k, 2)
+    pts = pts.reshape(len(quads) * k, k, 2)
     vals = cv2.remap(gray, pts[..., 0], pts[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    return vals.astype(np.float64).reshape(cells, _SUB, cells, _SUB).mean(axis=(1, 3))
+    return vals.astype(np.float64).reshape(len(quads), cells, _SUB, cells, _SUB).mean(axis=(2, 4))
 
 
 def cell_levels(gray: np.ndarray, corners: np.ndarray, expected: np.ndarray) -> Tuple[float, float]:

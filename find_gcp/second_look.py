@@ -39,7 +39,7 @@ import cv2
 import numpy as np
 
 from . import dictionaries
-from .detect import mean_side, sample_cells
+from .detect import mean_side, sample_cells_of
 from .types import MarkerDetection
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -86,68 +86,101 @@ def _marker_size(dictionary: str) -> int:
 SHRINK = (0.86, 0.80, 0.74, 0.68, 0.62, 0.56)
 
 
-def read_quad(gray: np.ndarray, quad: np.ndarray, dictionary: str, border_bits: int) -> Optional[Tuple[np.ndarray, int]]:
+Read = Tuple[np.ndarray, int]
+
+
+def read_quad(gray: np.ndarray, quad: np.ndarray, dictionary: str, border_bits: int) -> Optional[Read]:
     """Read a candidate quad: (corners in the marker's own order, id), or None.
 
     The quad's corners may be in any cyclic order (OpenCV's rejected candidates are); the
     returned corners start at the marker's top-left. A quad whose outer ring reads light is
     read again shrunk towards its centre (:data:`SHRINK`).
     """
-    quad = np.asarray(quad, dtype=np.float64).reshape(4, 2)
-    d1, d2 = quad[1] - quad[0], quad[2] - quad[1]
-    if d1[0] * d2[1] - d1[1] * d2[0] < 0:  # counter-clockwise on screen: the marker seen mirrored
-        quad = quad[[0, 3, 2, 1]]
-    k = _marker_size(dictionary)
-    n = k + 2 * border_bits
-    read, ring_light, _ = _read_cells(gray, quad, dictionary, n, border_bits)
-    if read is not None or not ring_light:
-        return read
-    # Several scales may read; the one whose cells sit furthest from the threshold fits best.
-    centre = quad.mean(axis=0)
-    best, best_margin = None, 0.0
-    for scale in SHRINK:
-        read, _, margin = _read_cells(gray, centre + scale * (quad - centre), dictionary, n, border_bits)
-        if read is not None and margin > best_margin:
-            best, best_margin = read, margin
-    return best
+    return read_quads(gray, [quad], dictionary, border_bits)[0]
 
 
-def _read_cells(gray: np.ndarray, quad: np.ndarray, dictionary: str, n: int,
-                border_bits: int) -> Tuple[Optional[Tuple[np.ndarray, int]], bool, float]:
-    """One read of ``quad`` as ``n`` x ``n`` cells: (read or None, outer ring has light cells,
-    smallest distance of a cell from the threshold as a fraction of the dark-light range)."""
-    values = sample_cells(gray, quad, n)
-    ordered = np.sort(values.reshape(-1))
-    gaps = np.diff(ordered)
-    split = int(np.argmax(gaps))
-    if gaps[split] < MIN_GAP:
-        return None, False, 0.0
-    threshold = (ordered[split] + ordered[split + 1]) / 2
-    margin = float(gaps[split] / 2 / max(ordered[-1] - ordered[0], 1e-9))
-    light = values > threshold
+def read_quads(gray: np.ndarray, quads: Sequence[np.ndarray], dictionary: str, border_bits: int) -> List[Optional[Read]]:
+    """:func:`read_quad` of many quads, their cells sampled together."""
+    if not len(quads):
+        return []
+    q = np.asarray(quads, dtype=np.float64).reshape(-1, 4, 2).copy()
+    d1, d2 = q[:, 1] - q[:, 0], q[:, 2] - q[:, 1]
+    mirrored = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0] < 0  # counter-clockwise on screen: seen mirrored
+    q[mirrored] = q[mirrored][:, [0, 3, 2, 1]]
+    n = _marker_size(dictionary) + 2 * border_bits
+    reads, ring_light, _ = _read_cells(gray, q, dictionary, n, border_bits)
+    again = [i for i in range(len(q)) if reads[i] is None and ring_light[i]]
+    if again:
+        # Several scales may read; the one whose cells sit furthest from the threshold fits best.
+        centres = q[again].mean(axis=1, keepdims=True)
+        shrunk = np.concatenate([centres + scale * (q[again] - centres) for scale in SHRINK])
+        s_reads, _, s_margins = _read_cells(gray, shrunk, dictionary, n, border_bits)
+        for j, i in enumerate(again):
+            best_margin = 0.0
+            for k in range(len(SHRINK)):
+                read, margin = s_reads[k * len(again) + j], s_margins[k * len(again) + j]
+                if read is not None and margin > best_margin:
+                    reads[i], best_margin = read, margin
+    return reads
+
+
+def _read_cells(gray: np.ndarray, quads: np.ndarray, dictionary: str, n: int,
+                border_bits: int) -> Tuple[List[Optional[Read]], np.ndarray, np.ndarray]:
+    """One read of each of ``quads`` (m, 4, 2) as ``n`` x ``n`` cells: (read or None, outer ring
+    has light cells, smallest distance of a cell from the threshold as a fraction of the
+    dark-light range), each per quad."""
+    m = len(quads)
+    values = sample_cells_of(gray, quads, n).reshape(m, n * n)
+    ordered = np.sort(values, axis=1)
+    gaps = np.diff(ordered, axis=1)
+    split = np.argmax(gaps, axis=1)
+    rows = np.arange(m)
+    gap = gaps[rows, split]
+    threshold = (ordered[rows, split] + ordered[rows, split + 1]) / 2
+    margin = gap / 2 / np.maximum(ordered[:, -1] - ordered[:, 0], 1e-9)
+    light = (values > threshold[:, None]).reshape(m, n, n)
     border = np.ones((n, n), dtype=bool)
     border[border_bits:n - border_bits, border_bits:n - border_bits] = False
-    if light[border].sum() > BORDER_LIGHT:
-        return None, bool(light[border].mean() > 0.5), margin
-    inner = light[border_bits:n - border_bits, border_bits:n - border_bits].reshape(-1)
+    border_light = light[:, border].sum(axis=1)
+    readable = gap >= MIN_GAP
+    ring_light = readable & (border_light > BORDER_LIGHT) & (light[:, border].mean(axis=1) > 0.5)
+    margin = np.where(readable, margin, 0.0)
+    inner = light[:, border_bits:n - border_bits, border_bits:n - border_bits].reshape(m, -1)
     codes, keys = _codes(dictionary)
-    hits = np.flatnonzero(np.all(codes == inner, axis=1))
-    if len(hits) != 1:  # none, or a pattern that is two ids (a symmetric code): not readable
-        return None, False, margin
-    marker_id, turn = (int(v) for v in keys[hits[0]])
-    # values sampled from corners q are the marker turned by -turn, so its top-left is q[turn]
-    return (np.roll(quad, -turn, axis=0), marker_id), False, margin
+    matches = np.all(codes[None, :, :] == inner[:, None, :], axis=2)  # (m, ids * 4)
+    reads: List[Optional[Read]] = [None] * m
+    for i in np.flatnonzero(readable & (border_light <= BORDER_LIGHT) & (matches.sum(axis=1) == 1)).tolist():
+        marker_id, turn = (int(v) for v in keys[int(np.argmax(matches[i]))])
+        # values sampled from corners q are the marker turned by -turn, so its top-left is q[turn]
+        reads[i] = (np.roll(quads[i], -turn, axis=0), marker_id)
+    return reads, ring_light, margin
 
 
-def _near(quad: np.ndarray, found: Sequence[np.ndarray]) -> bool:
-    """True when ``quad``'s centre lies within 0.75 side of the centre of a marker already found."""
-    if not found:
-        return False
-    q = np.asarray(found, dtype=np.float64)  # (k, 4, 2)
-    centres = q.mean(axis=1)
-    sides = np.linalg.norm(q - np.roll(q, -1, axis=1), axis=2).mean(axis=1)
-    d = np.linalg.norm(centres - np.asarray(quad, dtype=np.float64).reshape(-1, 2).mean(axis=0), axis=1)
-    return bool(np.any(d < 0.75 * sides))
+class _Known:
+    """The markers found so far in one photo: their corners, and their centres and sides for
+    :meth:`near`, kept as arrays (asked for every candidate, added to rarely)."""
+
+    def __init__(self, quads: Sequence[np.ndarray]) -> None:
+        self.quads: List[np.ndarray] = []
+        self._centres = np.empty((0, 2))
+        self._sides = np.empty(0)
+        for quad in quads:
+            self.add(quad)
+
+    def add(self, quad: np.ndarray) -> None:
+        quad = np.asarray(quad, dtype=np.float64).reshape(4, 2)
+        self.quads.append(quad)
+        self._centres = np.vstack([self._centres, quad.mean(axis=0)])
+        self._sides = np.append(self._sides, mean_side(quad))
+
+    def near(self, points: np.ndarray) -> bool:
+        """True when the centre of ``points`` (a quad or an outline) lies within 0.75 side of the
+        centre of a marker found already."""
+        if not self.quads:
+            return False
+        centre = np.asarray(points, dtype=np.float64).reshape(-1, 2).mean(axis=0)
+        d = np.hypot(*(self._centres - centre).T)
+        return bool(np.any(d < 0.75 * self._sides))
 
 
 def _tried(marker_id: int, quad: np.ndarray, failed: Sequence[Tuple[int, np.ndarray]]) -> bool:
@@ -188,7 +221,7 @@ MIN_BLOB_CONTRAST = 45
 MAX_INK_RATIO = 0.35
 
 
-def marker_blobs(gray: np.ndarray) -> List[np.ndarray]:
+def marker_blobs(gray: np.ndarray, known: Sequence[np.ndarray] = ()) -> List[np.ndarray]:
     """Outlines (contours, full-resolution pixels) of dark blobs that hold light holes: markers,
     whole or merged with whatever touches them (a stone on the quiet zone), found without any
     quad test.
@@ -199,18 +232,45 @@ def marker_blobs(gray: np.ndarray) -> List[np.ndarray]:
     window); contours are traced with their holes (``RETR_CCOMP``). A
     marker's white cells are holes of its dark blob, a sizeable fraction of the blob; ground
     texture rarely has such holes at a marker's scale, so only a few blobs reach Python.
+
+    ``known`` are the corners of markers found already: a region that holds nothing but one of
+    them and its quiet zone (:func:`_explained`) is not thresholded again.
     """
     if min(gray.shape) < BLOB_MIN_PX:  # no marker fits (and a 1-pixel photo has no half)
         return []
     half = cv2.resize(gray, (gray.shape[1] // 2, gray.shape[0] // 2), interpolation=cv2.INTER_AREA)
     outlines = []
+    quads = np.asarray(known, dtype=np.float64).reshape(-1, 4, 2)
+    centres = quads.mean(axis=1)
+    sides = np.linalg.norm(quads - np.roll(quads, -1, axis=1), axis=2).mean(axis=1)
     for c0, r0, c1, r1 in _print_regions(half):
+        if _explained((c0, r0, c1, r1), centres, sides):
+            continue
         for outline in _blobs(gray[r0:r1, c0:c1], 1.0, BLOB_MIN_PX):
             outlines.append(outline + (c0, r0))
         h0, g0 = c0 // 2, r0 // 2
         for outline in _blobs(half[g0:(r1 + 1) // 2, h0:(c1 + 1) // 2], 2.0, HALF_MIN_PX):
             outlines.append((outline + (h0, g0)) * 2.0 + 0.5)  # half-resolution pixel centres to full resolution
     return outlines
+
+
+#: a print region lying within this many sides of a found marker's centre (its quiet zone: 2
+#: cells of a 3x3 marker's 5 on each side), plus the region test's own reach
+#: (:data:`REGION_KERNEL` half-resolution pixels), on both axes, holds that marker and nothing
+#: else: another marker there would overlap its print. A fifth of the regions on the strata
+#: bench are such, with the same reads.
+EXPLAINED_REACH = 0.9
+
+
+def _explained(box: Tuple[int, int, int, int], centres: np.ndarray, sides: np.ndarray) -> bool:
+    """True when the print region ``box`` (c0, r0, c1, r1, padded by :func:`_print_regions`)
+    lies around one marker found already, given the found markers' centres (k, 2) and mean
+    sides (k,) (:data:`EXPLAINED_REACH`)."""
+    pad = BLOB_WINDOW_PX + 4
+    lo = np.array([box[0] + pad, box[1] + pad], dtype=np.float64)
+    hi = np.array([box[2] - pad, box[3] - pad], dtype=np.float64)
+    reach = (EXPLAINED_REACH * sides + REGION_KERNEL + 2)[:, None]
+    return bool(np.any(np.all((centres - reach <= lo) & (hi <= centres + reach), axis=1)))
 
 
 def _print_regions(half: np.ndarray) -> List[Tuple[int, int, int, int]]:
@@ -327,7 +387,7 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
     ``require_fit``) with a residual of at most :data:`MAX_FIT_RESIDUAL`: these are quads
     OpenCV did not accept, so they must prove themselves geometrically too.
     """
-    known = [np.asarray(d.corners, dtype=np.float64) for d in found]
+    known = _Known([np.asarray(d.corners, dtype=np.float64) for d in found])
     new: List[MarkerDetection] = []
     failed: List[Tuple[int, np.ndarray]] = []  # (id, quad) of reads that did not align
     dictionary, border_bits = detector.config.dictionary, detector._border_bits
@@ -339,25 +399,26 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
         if d is None:
             failed.append((marker_id, np.asarray(quad, dtype=np.float64)))
             return False
-        if _near(np.asarray(d.corners), known):
+        if known.near(np.asarray(d.corners)):
             return False
         new.append(d)
-        known.append(np.asarray(d.corners, dtype=np.float64))
+        known.add(np.asarray(d.corners, dtype=np.float64))
         return True
 
-    for quad in rejected:
-        if mean_side(quad) < MIN_SIDE_PX or _near(quad, known):
-            continue
-        read = read_quad(gray, quad, dictionary, border_bits)
-        if read is not None:
+    # Quads are read all at once (one remap); a read is then skipped if a marker accepted before
+    # it in the loop lies there.
+    quads = [q for q in rejected if mean_side(q) >= MIN_SIDE_PX and not known.near(q)]
+    for quad, read in zip(quads, read_quads(gray, quads, dictionary, border_bits)):
+        if read is not None and not known.near(quad):
             accept(*read)
-    for outline in marker_blobs(gray):
-        if _near(outline, known):
+    outlines = [o for o in marker_blobs(gray, known.quads) if not known.near(o)]
+    per_outline = [[q for q in outline_quads(o)[:MAX_QUADS_PER_BLOB] if mean_side(q) >= MIN_SIDE_PX] for o in outlines]
+    reads = iter(read_quads(gray, [q for qs in per_outline for q in qs], dictionary, border_bits))
+    for outline, qs in zip(outlines, per_outline):
+        outline_reads = [next(reads) for _ in qs]
+        if known.near(outline):
             continue
-        for quad in outline_quads(outline)[:MAX_QUADS_PER_BLOB]:
-            if mean_side(quad) < MIN_SIDE_PX:
-                continue
-            read = read_quad(gray, quad, dictionary, border_bits)
+        for read in outline_reads:
             if read is not None and accept(*read):
                 break
     if new:
