@@ -312,7 +312,9 @@ def _blobs(gray: np.ndarray, scale: float, min_px: float) -> List[np.ndarray]:
         if min_px <= size and size * scale <= BLOB_MAX_PX and size <= 3 * min(w, h):
             candidates[owner] = (x, y, w, h)
     biggest: dict = {}
-    for hole in holes[np.isin(parent[holes], list(candidates))].tolist():
+    is_candidate = np.zeros(len(contours), dtype=bool)
+    is_candidate[list(candidates)] = True
+    for hole in holes[is_candidate[parent[holes]]].tolist():
         _, _, w, h = cv2.boundingRect(contours[hole])
         owner = int(parent[hole])
         biggest[owner] = max(biggest.get(owner, 0), w, h)
