@@ -22,7 +22,11 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
    quad whose outer ring reads light is read again shrunk towards its centre (:data:`SHRINK`);
 2. dark blobs that hold light holes (a marker's white cells) are found in one more threshold
    of the photo (:func:`marker_blobs`), whatever their outline; their outlines' long straight
-   runs give candidate quads (:func:`outline_quads`), which are read the same way.
+   runs give candidate quads (:func:`outline_quads`), which are read the same way;
+3. the small regions where ink meets paper and no marker has been found yet are cut out,
+   upsampled 2x, packed into one mosaic and read by OpenCV's own detector
+   (:func:`upsampled_reads`): a 9-16 px marker whose polygon did not come out as a quad at
+   full resolution often does at twice the size.
 
 A read from the second look counts only when the marker's template then aligns to the photo
 (``find_gcp.refine``, with the stone masked out) with a residual of at most
@@ -39,7 +43,7 @@ import cv2
 import numpy as np
 
 from . import dictionaries
-from .detect import mean_side, sample_cells_of
+from .detect import _normalise_output, mean_side, sample_cells_of
 from .types import MarkerDetection
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -221,7 +225,8 @@ MIN_BLOB_CONTRAST = 45
 MAX_INK_RATIO = 0.35
 
 
-def marker_blobs(gray: np.ndarray, known: Sequence[np.ndarray] = ()) -> List[np.ndarray]:
+def marker_blobs(gray: np.ndarray, known: Sequence[np.ndarray] = (), half: Optional[np.ndarray] = None,
+                 regions: Optional[Sequence[Tuple[int, int, int, int]]] = None) -> List[np.ndarray]:
     """Outlines (contours, full-resolution pixels) of dark blobs that hold light holes: markers,
     whole or merged with whatever touches them (a stone on the quiet zone), found without any
     quad test.
@@ -234,16 +239,16 @@ def marker_blobs(gray: np.ndarray, known: Sequence[np.ndarray] = ()) -> List[np.
     texture rarely has such holes at a marker's scale, so only a few blobs reach Python.
 
     ``known`` are the corners of markers found already: a region that holds nothing but one of
-    them and its quiet zone (:func:`_explained`) is not thresholded again.
+    them and its quiet zone (:func:`_explained`) is not thresholded again. ``half`` (the photo
+    at half resolution) and ``regions`` (:func:`print_regions`) are computed when not given.
     """
     if min(gray.shape) < BLOB_MIN_PX:  # no marker fits (and a 1-pixel photo has no half)
         return []
-    half = cv2.resize(gray, (gray.shape[1] // 2, gray.shape[0] // 2), interpolation=cv2.INTER_AREA)
+    half = half if half is not None else _half(gray)
+    regions = regions if regions is not None else _print_regions(half)
     outlines = []
-    quads = np.asarray(known, dtype=np.float64).reshape(-1, 4, 2)
-    centres = quads.mean(axis=1)
-    sides = np.linalg.norm(quads - np.roll(quads, -1, axis=1), axis=2).mean(axis=1)
-    for c0, r0, c1, r1 in _print_regions(half):
+    centres, sides = _centres_and_sides(known)
+    for c0, r0, c1, r1 in regions:
         if _explained((c0, r0, c1, r1), centres, sides):
             continue
         for outline in _blobs(gray[r0:r1, c0:c1], 1.0, BLOB_MIN_PX):
@@ -260,6 +265,16 @@ def marker_blobs(gray: np.ndarray, known: Sequence[np.ndarray] = ()) -> List[np.
 #: else: another marker there would overlap its print. A fifth of the regions on the strata
 #: bench are such, with the same reads.
 EXPLAINED_REACH = 0.9
+
+
+def _half(gray: np.ndarray) -> np.ndarray:
+    return cv2.resize(gray, (gray.shape[1] // 2, gray.shape[0] // 2), interpolation=cv2.INTER_AREA)
+
+
+def _centres_and_sides(quads: Sequence[np.ndarray]) -> Tuple[np.ndarray, np.ndarray]:
+    """Centres (k, 2) and mean sides (k,) of (k) quads."""
+    q = np.asarray(quads, dtype=np.float64).reshape(-1, 4, 2)
+    return q.mean(axis=1), np.linalg.norm(q - np.roll(q, -1, axis=1), axis=2).mean(axis=1)
 
 
 def _explained(box: Tuple[int, int, int, int], centres: np.ndarray, sides: np.ndarray) -> bool:
@@ -381,6 +396,74 @@ def outline_quads(outline: np.ndarray) -> List[np.ndarray]:
     return quads
 
 
+#: the upsampled pass: print regions whose ink spans this many pixels (before the region test's
+#: own padding) are read again by OpenCV at :data:`UPSAMPLE` x. Smaller regions hold specks,
+#: larger ones markers OpenCV reads at full resolution; on the strata bench the regions between
+#: gave 22 of the pass's 25 markers, from half its regions
+UPSAMPLE_REGION_PX = (16, 64)
+UPSAMPLE = 2
+#: ground kept around a region's ink for the upsampled pass, pixels
+UPSAMPLE_MARGIN_PX = 8
+#: border replicated around each region in the mosaic (upsampled pixels), so that no contour
+#: runs from one region into the next
+TILE_BORDER = 4
+#: width of the mosaic's rows, upsampled pixels
+MOSAIC_WIDTH = 1024
+
+
+def upsampled_reads(gray: np.ndarray, aruco: "cv2.aruco.ArucoDetector", regions: Sequence[Tuple[int, int, int, int]],
+                    known: Sequence[np.ndarray] = ()) -> List[Read]:
+    """OpenCV's reads of small print regions upsampled :data:`UPSAMPLE` x: (corners in
+    full-resolution pixels, in the marker's own order, id) each.
+
+    OpenCV traces a marker of 9-16 px as a contour of a few dozen pixels, and its polygon
+    approximation often does not come out as 4 corners, or its cells are sampled from 2-3
+    pixels; upsampled, the same marker is a clean quad. The regions
+    (:data:`UPSAMPLE_REGION_PX`, not :func:`_explained` by ``known`` markers) are cut out with
+    :data:`UPSAMPLE_MARGIN_PX` of ground, upsampled and packed into one mosaic, so that
+    ``aruco`` (the first pass's detector, same settings) runs once.
+    """
+    height, width = gray.shape
+    pad = BLOB_WINDOW_PX + 4 - UPSAMPLE_MARGIN_PX  # _print_regions' padding beyond the margin kept
+    centres, sides = _centres_and_sides(known)
+    lo, hi = UPSAMPLE_REGION_PX
+    tiles = []
+    for box in regions:
+        if _explained(box, centres, sides):
+            continue
+        c0, r0 = (box[0] + pad if box[0] > 0 else 0), (box[1] + pad if box[1] > 0 else 0)
+        c1, r1 = (box[2] - pad if box[2] < width else width), (box[3] - pad if box[3] < height else height)
+        ink = max(c1 - c0, r1 - r0) - 2 * UPSAMPLE_MARGIN_PX
+        if lo <= ink < hi:
+            up = cv2.resize(gray[r0:r1, c0:c1], None, fx=UPSAMPLE, fy=UPSAMPLE, interpolation=cv2.INTER_CUBIC)
+            tiles.append(((c0, r0), cv2.copyMakeBorder(up, *(TILE_BORDER,) * 4, cv2.BORDER_REPLICATE)))
+    if not tiles:
+        return []
+    # Shelf packing, tallest first: each row as high as its first tile.
+    tiles.sort(key=lambda t: -t[1].shape[0])
+    placed, x, y, row_h = [], 0, 0, 0
+    for origin, tile in tiles:
+        h, w = tile.shape
+        if x and x + w > MOSAIC_WIDTH:
+            x, y, row_h = 0, y + row_h, 0
+        placed.append((origin, x, y, w, h))
+        x, row_h = x + w, max(row_h, h)
+    mosaic = np.full((y + row_h, max(p[1] + p[3] for p in placed)), 255, dtype=np.uint8)
+    for (origin, tile), (_, x, y, w, h) in zip(tiles, placed):
+        mosaic[y:y + h, x:x + w] = tile
+    corners, ids, _ = aruco.detectMarkers(mosaic)
+    reads: List[Read] = []
+    for quad, marker_id in zip(*_normalise_output(corners, ids)):
+        for (c0, r0), x, y, w, h in placed:
+            inner = quad - [x + TILE_BORDER, y + TILE_BORDER]
+            size = np.array([w, h]) - 2 * TILE_BORDER
+            if np.all(inner >= 0) and np.all(inner < size):
+                # upsampled pixel centres to full-resolution ones
+                reads.append(((inner + 0.5) / UPSAMPLE - 0.5 + [c0, r0], marker_id))
+                break
+    return reads
+
+
 def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDetection],
                rejected: Sequence[np.ndarray], image: str = "") -> List[MarkerDetection]:
     """Markers the first pass missed, measured; see the module text.
@@ -413,7 +496,11 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
     for quad, read in zip(quads, read_quads(gray, quads, dictionary, border_bits)):
         if read is not None and not known.near(quad):
             accept(*read)
-    outlines = [o for o in marker_blobs(gray, known.quads) if not known.near(o)]
+    if min(gray.shape) < BLOB_MIN_PX:  # no marker fits (and a 1-pixel photo has no half)
+        return new
+    half = _half(gray)
+    regions = _print_regions(half)
+    outlines = [o for o in marker_blobs(gray, known.quads, half, regions) if not known.near(o)]
     per_outline = [[q for q in outline_quads(o)[:MAX_QUADS_PER_BLOB] if mean_side(q) >= MIN_SIDE_PX] for o in outlines]
     reads = iter(read_quads(gray, [q for qs in per_outline for q in qs], dictionary, border_bits))
     for outline, qs in zip(outlines, per_outline):
@@ -423,6 +510,9 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
         for read in outline_reads:
             if read is not None and accept(*read):
                 break
+    for quad, marker_id in upsampled_reads(gray, detector._detector, regions, known.quads):
+        if not known.near(quad):
+            accept(quad, marker_id)
     if new:
         logger.debug("%s: second look found %d more markers", image or "image", len(new))
     return new

@@ -9,6 +9,7 @@ import pytest
 
 from find_gcp.detect import Detector, build_config
 from find_gcp.images import read_gray
+from find_gcp import second_look
 from find_gcp.second_look import _tried, read_quad
 from find_gcp.synthetic.effects import Effects
 from find_gcp.synthetic.scene import render_marker_patch
@@ -81,7 +82,7 @@ def test_sample_flight_every_visible_marker_found_only_with_the_second_look(samp
     assert missed_without >= 3
 
 
-def _scene(seed, *, stones=False, lookalikes=0, n_markers=6, side_px=(22, 34)):
+def _scene(seed, *, stones=False, lookalikes=0, n_markers=6, side_px=(22, 34), blur_sigma=0.6):
     """A nadir photo of grey and white 3x3 markers, optionally stones on their quiet zones and
     look-alikes of every kind on the ground."""
     from find_gcp.synthetic.camera import Camera
@@ -110,7 +111,7 @@ def _scene(seed, *, stones=False, lookalikes=0, n_markers=6, side_px=(22, 34)):
         fakes.append(random_lookalike(rng, x, y, float(rng.uniform(*side_px)) * gsd,
                                       kind=LOOKALIKE_KINDS[k % len(LOOKALIKE_KINDS)]))
     view = render_view(cam, specs, seed=seed, occluders=occluders, lookalikes=fakes,
-                       effects=Effects(blur_sigma=0.6, noise_sigma=2.0, jpeg_quality=90))
+                       effects=Effects(blur_sigma=blur_sigma, noise_sigma=2.0, jpeg_quality=90))
     return cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY), view
 
 
@@ -162,3 +163,42 @@ def test_a_failed_read_is_not_aligned_again_from_nearly_the_same_quad():
     assert not _tried(7, quad + [10.0, 0.0], failed)  # a third of a side away: another place
     assert not _tried(7, (quad - quad.mean(axis=0)) * 0.8 + quad.mean(axis=0), failed)  # shrunk: another quad
     assert not _tried(7, quad, [])
+
+
+def test_upsampled_reads_map_back_to_the_photos_pixels():
+    # OpenCV reads the small regions upsampled 2x in one mosaic: each read must land on its own
+    # marker, in full-resolution pixel centres (a half-pixel slip would show here)
+    aruco = Detector(build_config(dictionary=99))._detector
+    errors = []
+    for seed in (10, 11, 12, 13):
+        gray, view = _scene(seed, n_markers=6, side_px=(10, 14))
+        truth = {m.marker_id: np.asarray(m.corners) for m in view.visible_markers()}
+        regions = second_look._print_regions(second_look._half(gray))
+        reads = second_look.upsampled_reads(gray, aruco, regions)
+        assert sorted(marker_id for _, marker_id in reads) == sorted(truth)
+        errors += [corners.mean(axis=0) - truth[marker_id].mean(axis=0) for corners, marker_id in reads]
+        # a region holding only a marker found already is not read again
+        assert second_look.upsampled_reads(gray, aruco, regions, list(truth.values())) == []
+    # OpenCV's corners, before alignment, are whole upsampled pixels: a quarter pixel here
+    errors = np.array(errors)
+    assert np.abs(errors).max() < 0.5
+    # without the half-pixel shift of pixel centres every read would be 0.25 px up and left
+    assert np.all(np.abs(errors.mean(axis=0)) < 0.1), errors.mean(axis=0)
+
+
+def test_small_blurred_markers_are_found_upsampled(monkeypatch):
+    # 9-13 px markers blurred by 1.1 px: OpenCV's polygons of them rarely come out as quads
+    drone = Detector(build_config(dictionary=99))
+    counts = {}
+    for upsampled in (False, True):
+        if not upsampled:
+            monkeypatch.setattr(second_look, "upsampled_reads", lambda *args, **kwargs: [])
+        else:
+            monkeypatch.undo()
+        counts[upsampled] = 0
+        for seed in (10, 12, 14, 18):
+            gray, view = _scene(seed, n_markers=6, side_px=(9, 13), blur_sigma=1.1)
+            good, false = _matches(drone.detect(gray).detections, view)
+            assert not false, seed
+            counts[upsampled] += len(good)
+    assert counts[True] >= counts[False] + 3, counts
