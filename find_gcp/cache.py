@@ -36,8 +36,8 @@ logger = logging.getLogger(__name__)
 
 #: bump when the line layout or the meaning of a cached result changes, or when the detector
 #: reports something else for the same photo and settings (3: spot-like ids, shadowed
-#: re-alignment, the tone term and the finer template blur)
-CACHE_VERSION = 3
+#: re-alignment, the tone term and the finer template blur; 4: the second look's upsampled pass)
+CACHE_VERSION = 4
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]
