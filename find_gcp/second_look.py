@@ -240,7 +240,7 @@ def marker_blobs(gray: np.ndarray, known: Sequence[np.ndarray] = (), half: Optio
 
     ``known`` are the corners of markers found already: a region that holds nothing but one of
     them and its quiet zone (:func:`_explained`) is not thresholded again. ``half`` (the photo
-    at half resolution) and ``regions`` (:func:`print_regions`) are computed when not given.
+    at half resolution) and ``regions`` (:func:`_print_regions`) are computed when not given.
     """
     if min(gray.shape) < BLOB_MIN_PX:  # no marker fits (and a 1-pixel photo has no half)
         return []
@@ -398,9 +398,10 @@ def outline_quads(outline: np.ndarray) -> List[np.ndarray]:
 
 #: the upsampled pass: print regions whose ink spans this many pixels (before the region test's
 #: own padding) are read again by OpenCV at :data:`UPSAMPLE` x. Smaller regions hold specks,
-#: larger ones markers OpenCV reads at full resolution; on the strata bench the regions between
-#: gave 22 of the pass's 25 markers, from half its regions
-UPSAMPLE_REGION_PX = (16, 64)
+#: larger ones markers OpenCV reads at full resolution: on the strata bench (seed 1, OpenCV
+#: 5.1) regions of 16-64 px gave 22 of the 25 markers that regions of every size gave, from 60 %
+#: of the regions, and those over 40 px gave none on 5.1 and one on 4.8 (24 px, 1.4 px off)
+UPSAMPLE_REGION_PX = (16, 40)
 UPSAMPLE = 2
 #: ground kept around a region's ink for the upsampled pass, pixels
 UPSAMPLE_MARGIN_PX = 8
