@@ -11,7 +11,7 @@ import logging
 import os
 import stat
 from dataclasses import dataclass
-from typing import Iterable, List, Sequence, Set, Tuple, Union
+from typing import Iterable, List, Set, Tuple, Union
 
 import cv2
 import numpy as np

@@ -6,7 +6,7 @@ import argparse
 import logging
 import os
 import sys
-from typing import Optional, Tuple
+from typing import Tuple
 
 from ..calibration.boards import CHARUCO, CHESSBOARD, BoardSpec
 from ..calibration.printing import PAGE_SIZES, write_board

@@ -8,7 +8,7 @@ The renderer takes a texture of world (x, y) in metres; the board layout samples
 from __future__ import annotations
 
 import math
-from typing import Iterable, List, Sequence, Tuple
+from typing import List, Tuple
 
 import cv2
 import numpy as np
