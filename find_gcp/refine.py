@@ -245,11 +245,14 @@ def _shadow_steps(h: int, w: int, n_cells: float) -> np.ndarray:
 
 
 def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndarray, keep: Optional[np.ndarray],
-                      data: np.ndarray) -> Tuple[float, float, Optional[np.ndarray]]:
+                      data: np.ndarray, design: Optional[Tuple[np.ndarray, np.ndarray]] = None,
+                      ) -> Tuple[float, float, Optional[np.ndarray]]:
     """(worst data cell's misfit, RMS misfit, the fitted print as the photo shows it) when the
     light may also step across the print along a straight, soft edge (a pole's or a person's
     shadow), for the step of :func:`_shadow_steps` that leaves the smallest worst cell; all
-    steps are fitted at once (normal equations, one 8x8 system per step)."""
+    steps are fitted at once (normal equations, one 8x8 system per step). ``design``: the
+    template's :func:`_design`, when cached (its light and template x light columns are the
+    model's without the step)."""
     h, w = template.shape
     warped = _in_template_frame(crop, W, template.shape)
     use = warped >= 0
@@ -260,13 +263,13 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
     if use.sum() < 0.5 * template.size or not (labels >= 0).any():
         return math.inf, math.inf, None
     y = warped.ravel()[use].astype(np.float64)
-    tt = template.ravel().astype(np.float64)
-    light = np.stack([f.ravel() for f in _light_basis(h, w)])  # (3, h * w)
+    basis = (design if design is not None else _design(template))[0]
+    tt, light = basis[:, 3], basis[:, :3].T  # the template (1 x it) and the light factors (3, h * w)
     all_steps = _shadow_steps(h, w, n + 2 * QUIET_CELLS)  # (S, h * w)
-    t, base, steps = tt[use], light[:, use], all_steps[:, use]  # on the pixels used: (N,), (3, N), (S, N)
     # Normal equations of [light (3), template x light (3), step, template x step] for every
     # step at once: the 6x6 block without the step is shared, the rest are matrix products.
-    F = np.vstack([base, t * base])  # (6, N)
+    F = basis[use, :6].T  # (6, N)
+    t, base, steps = tt[use], F[:3], all_steps[:, use]  # on the pixels used: (N,), (3, N), (S, N)
     S = steps.shape[0]
     M = np.empty((S, 8, 8))
     M[:, :6, :6] = F @ F.T
@@ -366,7 +369,7 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
             if (((misfit_bar is not None and data_fraction > misfit_bar)
                     or (residual_bar is not None and fraction > residual_bar))
                     and _near_bars(data_fraction, fraction, misfit_bar, residual_bar, SHADOW_REACH)):
-                shadow_cell, shadow_fraction, seen = _shadow_explained(crop, n, template, W, keep, data)
+                shadow_cell, shadow_fraction, seen = _shadow_explained(crop, n, template, W, keep, data, design)
                 if shadow_cell < data_fraction:  # the shadow explains it
                     data_fraction, fraction = shadow_cell, min(fraction, shadow_fraction)
                     if _near_bars(data_fraction, fraction, misfit_bar, residual_bar):
