@@ -262,7 +262,7 @@ def marker_blobs(gray: np.ndarray, known: Sequence[np.ndarray] = (), half: Optio
 #: a print region lying within this many sides of a found marker's centre (its quiet zone: 2
 #: cells of a 3x3 marker's 5 on each side), plus the region test's own reach
 #: (:data:`REGION_KERNEL` half-resolution pixels), on both axes, holds that marker and nothing
-#: else: another marker there would overlap its print. A fifth of the regions on the strata
+#: else: another marker there would overlap its print. A quarter of the regions on the strata
 #: bench are such, with the same reads.
 EXPLAINED_REACH = 0.9
 
