@@ -253,6 +253,8 @@ def marker_blobs(gray: np.ndarray, known: Sequence[np.ndarray] = (), half: Optio
             continue
         for outline in _blobs(gray[r0:r1, c0:c1], 1.0, BLOB_MIN_PX):
             outlines.append(outline + (c0, r0))
+        if _span(_ink_box((c0, r0, c1, r1), gray.shape)) < 2 * HALF_MIN_PX - HALF_SLACK_PX:
+            continue  # no blob of the half-resolution pass fits
         h0, g0 = c0 // 2, r0 // 2
         for outline in _blobs(half[g0:(r1 + 1) // 2, h0:(c1 + 1) // 2], 2.0, HALF_MIN_PX):
             outlines.append((outline + (h0, g0)) * 2.0 + 0.5)  # half-resolution pixel centres to full resolution
@@ -265,6 +267,24 @@ def marker_blobs(gray: np.ndarray, known: Sequence[np.ndarray] = (), half: Optio
 #: else: another marker there would overlap its print. A quarter of the regions on the strata
 #: bench are such, with the same reads.
 EXPLAINED_REACH = 0.9
+
+
+#: a dark blob may reach this far (pixels) past the ink its region was drawn around (dark ground
+#: next to the print), in the half-resolution pass's size test
+HALF_SLACK_PX = 8
+
+
+def _ink_box(box: Tuple[int, int, int, int], shape: Tuple[int, int]) -> Tuple[int, int, int, int]:
+    """The box of the ink a print region was drawn around: ``box`` without the padding of
+    :func:`_print_regions` (where the photo's edge clipped that padding, none is taken off)."""
+    pad = BLOB_WINDOW_PX + 4
+    height, width = shape
+    return (box[0] + (pad if box[0] > 0 else 0), box[1] + (pad if box[1] > 0 else 0),
+            box[2] - (pad if box[2] < width else 0), box[3] - (pad if box[3] < height else 0))
+
+
+def _span(box: Tuple[int, int, int, int]) -> int:
+    return max(box[2] - box[0], box[3] - box[1])
 
 
 def _half(gray: np.ndarray) -> np.ndarray:
@@ -425,17 +445,17 @@ def upsampled_reads(gray: np.ndarray, aruco: "cv2.aruco.ArucoDetector", regions:
     ``aruco`` (the first pass's detector, same settings) runs once.
     """
     height, width = gray.shape
-    pad = BLOB_WINDOW_PX + 4 - UPSAMPLE_MARGIN_PX  # _print_regions' padding beyond the margin kept
+    margin = UPSAMPLE_MARGIN_PX
     centres, sides = _centres_and_sides(known)
     lo, hi = UPSAMPLE_REGION_PX
     tiles = []
     for box in regions:
         if _explained(box, centres, sides):
             continue
-        c0, r0 = (box[0] + pad if box[0] > 0 else 0), (box[1] + pad if box[1] > 0 else 0)
-        c1, r1 = (box[2] - pad if box[2] < width else width), (box[3] - pad if box[3] < height else height)
-        ink = max(c1 - c0, r1 - r0) - 2 * UPSAMPLE_MARGIN_PX
-        if lo <= ink < hi:
+        ink = _ink_box(box, gray.shape)
+        c0, r0 = max(ink[0] - margin, 0), max(ink[1] - margin, 0)
+        c1, r1 = min(ink[2] + margin, width), min(ink[3] + margin, height)
+        if lo <= _span(ink) < hi:
             up = cv2.resize(gray[r0:r1, c0:c1], None, fx=UPSAMPLE, fy=UPSAMPLE, interpolation=cv2.INTER_CUBIC)
             tiles.append(((c0, r0), cv2.copyMakeBorder(up, *(TILE_BORDER,) * 4, cv2.BORDER_REPLICATE)))
     if not tiles:
