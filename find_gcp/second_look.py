@@ -161,21 +161,21 @@ def _read_cells(gray: np.ndarray, quads: np.ndarray, dictionary: str, n: int,
 
 
 class _Known:
-    """The markers found so far in one photo: their corners, and their centres and sides for
-    :meth:`near`, kept as arrays (asked for every candidate, added to rarely)."""
+    """The markers found so far in one photo: their corners, and their centres (k, 2) and mean
+    sides (k,) kept as arrays (asked for every candidate, added to rarely)."""
 
     def __init__(self, quads: Sequence[np.ndarray]) -> None:
         self.quads: List[np.ndarray] = []
-        self._centres = np.empty((0, 2))
-        self._sides = np.empty(0)
+        self.centres = np.empty((0, 2))
+        self.sides = np.empty(0)
         for quad in quads:
             self.add(quad)
 
     def add(self, quad: np.ndarray) -> None:
         quad = np.asarray(quad, dtype=np.float64).reshape(4, 2)
         self.quads.append(quad)
-        self._centres = np.vstack([self._centres, quad.mean(axis=0)])
-        self._sides = np.append(self._sides, mean_side(quad))
+        self.centres = np.vstack([self.centres, quad.mean(axis=0)])
+        self.sides = np.append(self.sides, mean_side(quad))
 
     def near(self, points: np.ndarray) -> bool:
         """True when the centre of ``points`` (a quad or an outline) lies within 0.75 side of the
@@ -183,8 +183,8 @@ class _Known:
         if not self.quads:
             return False
         centre = np.asarray(points, dtype=np.float64).reshape(-1, 2).mean(axis=0)
-        d = np.hypot(*(self._centres - centre).T)
-        return bool(np.any(d < 0.75 * self._sides))
+        d = np.hypot(*(self.centres - centre).T)
+        return bool(np.any(d < 0.75 * self.sides))
 
 
 def _tried(marker_id: int, quad: np.ndarray, failed: Sequence[Tuple[int, np.ndarray]]) -> bool:
@@ -247,9 +247,9 @@ def marker_blobs(gray: np.ndarray, known: Sequence[np.ndarray] = (), half: Optio
     half = half if half is not None else _half(gray)
     regions = regions if regions is not None else _print_regions(half)
     outlines = []
-    centres, sides = _centres_and_sides(known)
+    found = _Known(known)
     for c0, r0, c1, r1 in regions:
-        if _explained((c0, r0, c1, r1), centres, sides):
+        if _explained((c0, r0, c1, r1), found):
             continue
         for outline in _blobs(gray[r0:r1, c0:c1], 1.0, BLOB_MIN_PX):
             outlines.append(outline + (c0, r0))
@@ -277,7 +277,7 @@ HALF_SLACK_PX = 8
 def _ink_box(box: Tuple[int, int, int, int], shape: Tuple[int, int]) -> Tuple[int, int, int, int]:
     """The box of the ink a print region was drawn around: ``box`` without the padding of
     :func:`_print_regions` (where the photo's edge clipped that padding, none is taken off)."""
-    pad = BLOB_WINDOW_PX + 4
+    pad = REGION_PAD
     height, width = shape
     return (box[0] + (pad if box[0] > 0 else 0), box[1] + (pad if box[1] > 0 else 0),
             box[2] - (pad if box[2] < width else 0), box[3] - (pad if box[3] < height else 0))
@@ -291,21 +291,20 @@ def _half(gray: np.ndarray) -> np.ndarray:
     return cv2.resize(gray, (gray.shape[1] // 2, gray.shape[0] // 2), interpolation=cv2.INTER_AREA)
 
 
-def _centres_and_sides(quads: Sequence[np.ndarray]) -> Tuple[np.ndarray, np.ndarray]:
-    """Centres (k, 2) and mean sides (k,) of (k) quads."""
-    q = np.asarray(quads, dtype=np.float64).reshape(-1, 4, 2)
-    return q.mean(axis=1), np.linalg.norm(q - np.roll(q, -1, axis=1), axis=2).mean(axis=1)
-
-
-def _explained(box: Tuple[int, int, int, int], centres: np.ndarray, sides: np.ndarray) -> bool:
+def _explained(box: Tuple[int, int, int, int], found: _Known) -> bool:
     """True when the print region ``box`` (c0, r0, c1, r1, padded by :func:`_print_regions`)
-    lies around one marker found already, given the found markers' centres (k, 2) and mean
-    sides (k,) (:data:`EXPLAINED_REACH`)."""
-    pad = BLOB_WINDOW_PX + 4
+    lies around one marker ``found`` already (:data:`EXPLAINED_REACH`)."""
+    centres, sides = found.centres, found.sides
+    pad = REGION_PAD
     lo = np.array([box[0] + pad, box[1] + pad], dtype=np.float64)
     hi = np.array([box[2] - pad, box[3] - pad], dtype=np.float64)
     reach = (EXPLAINED_REACH * sides + REGION_KERNEL + 2)[:, None]
     return bool(np.any(np.all((centres - reach <= lo) & (hi <= centres + reach), axis=1)))
+
+
+#: padding (full-resolution pixels) :func:`_print_regions` adds around the ink of each region:
+#: the blob pass's threshold window and a little
+REGION_PAD = BLOB_WINDOW_PX + 4
 
 
 def _print_regions(half: np.ndarray) -> List[Tuple[int, int, int, int]]:
@@ -321,7 +320,7 @@ def _print_regions(half: np.ndarray) -> List[Tuple[int, int, int, int]]:
     ink = cv2.compare(lo, cv2.convertScaleAbs(hi, alpha=MAX_INK_RATIO), cv2.CMP_LE)
     contours, _ = cv2.findContours(cv2.bitwise_and(contrast, ink), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     height, width = 2 * half.shape[0], 2 * half.shape[1]
-    pad = BLOB_WINDOW_PX + 4
+    pad = REGION_PAD
     boxes = []
     for x, y, w, h in (cv2.boundingRect(c) for c in contours):
         if max(w, h) * 2 < BLOB_MIN_PX:
@@ -446,11 +445,11 @@ def upsampled_reads(gray: np.ndarray, aruco: "cv2.aruco.ArucoDetector", regions:
     """
     height, width = gray.shape
     margin = UPSAMPLE_MARGIN_PX
-    centres, sides = _centres_and_sides(known)
+    found = _Known(known)
     lo, hi = UPSAMPLE_REGION_PX
     tiles = []
     for box in regions:
-        if _explained(box, centres, sides):
+        if _explained(box, found):
             continue
         ink = _ink_box(box, gray.shape)
         c0, r0 = max(ink[0] - margin, 0), max(ink[1] - margin, 0)
