@@ -50,12 +50,12 @@ class Suggestion:
                        "or a larger dictionary")
         spots = [i for i in self.ids if dictionaries.spot_like(self.dictionary, i)]
         if spots:
-            which = f"id {spots[0]} is" if len(spots) == 1 else f"ids {', '.join(map(str, spots))} are"
-            out.append(f"{which} a dark square with one small light clump, which things on the ground can look "
-                       "like; reads of it must fit more closely, so lay it out on clean ground"
-                       if len(spots) == 1 else
-                       f"{which} dark squares with one small light clump, which things on the ground can look "
-                       "like; reads of them must fit more closely, so lay them out on clean ground")
+            if len(spots) == 1:
+                which, them = f"id {spots[0]} is a dark square", "it"
+            else:
+                which, them = f"ids {', '.join(map(str, spots))} are dark squares", "them"
+            out.append(f"{which} with one small light clump, which things on the ground can look like; reads of "
+                       f"{them} must fit more closely, so lay {them} out on clean ground")
         if self.dictionary_distance <= 1:
             out.append(f"in {self.dictionary} some markers differ by a single cell, so single-cell errors turn one "
                        "id into another; only lay out the suggested ids and treat reads of other ids as errors")
