@@ -370,12 +370,18 @@ def _expand_inputs(paths: Sequence[str], check: _Checker) -> Tuple[str, ...]:
 
 def validate_outputs(job: Job) -> None:
     """Check, before any image is read, that every output can be written as asked."""
-    from .coordinates import parse_crs
+    from .coordinates import declared_crs, parse_crs
     from .formats import get_format
 
     where = f"{job.source}: " if job.source else ""
     seen: Dict[str, int] = {}
     coord_crs = parse_crs(job.coordinates.crs) if job.coordinates and job.coordinates.crs else None
+    coord_crs_text = job.coordinates.crs if coord_crs is not None else "not set"
+    if coord_crs is None and job.coordinates is not None and any(
+            get_format(out.format).needs_crs or out.crs is not None for out in job.outputs):
+        coord_crs = declared_crs(job.coordinates.path)  # the file's CRS line, if it has one
+        if coord_crs is not None:
+            coord_crs_text = f"{coord_crs.name}, from {job.coordinates.path}"
     for i, out in enumerate(job.outputs):
         key = f"outputs[{i}]" if job.source else "output"
         fmt = get_format(out.format)
@@ -384,13 +390,14 @@ def validate_outputs(job: Job) -> None:
                               "table with path = \"gcp.txt\" (command line: -i)")
         if fmt.needs_crs and coord_crs is None:
             raise ConfigError(f"{where}{key}: {fmt.name} output needs the coordinates' CRS: set coordinates.crs, "
-                              "e.g. crs = \"EPSG:32634\" (command line: --epsg / --crs)")
+                              "e.g. crs = \"EPSG:32634\" (command line: --epsg / --crs), or write it on the "
+                              "coordinate file's first line (EPSG:32634)")
         if out.crs is not None:
             wanted = parse_crs(out.crs)
             if coord_crs is None or not wanted.equals(coord_crs, ignore_axis_order=True):
                 raise ConfigError(
                     f"{where}{key}.crs: {out.crs!r} differs from the coordinates' CRS "
-                    f"({job.coordinates.crs if job.coordinates and job.coordinates.crs else 'not set'}); "
+                    f"({coord_crs_text}); "
                     "find-gcp does not reproject yet: give the coordinate file in the output CRS, or remove crs")
         if out.path is None:
             continue

@@ -23,8 +23,15 @@ Layout
     (GNSS exports add codes and accuracies). For a geographic CRS, see "Axis order" below.
     ``columns`` (``"label,y,x,z,marker"`` or a list) names every column up to the last one used;
     names are ``label x y z marker skip`` or any header synonym below (``lat``, ``easting``...).
+CRS line
+    The first data line may be the file's CRS in one of ODM's spellings, as line 1 of ODM's
+    ``gcp_list.txt`` and ``geo.txt``: ``EPSG:32634``, ``WGS84 UTM 34N`` or a ``+proj=`` string
+    (trailing separators are ignored). It then says what the coordinates are in: without
+    ``crs`` the set takes it; with ``crs`` it must be the same CRS (axis order aside), or the
+    file is refused naming its line, since find-gcp does not reproject. The file's own CRS
+    decides the axis order of its columns. A header may follow it.
 Header
-    The first data line is a header when none of its fields is a number. When it names the
+    The first data line (after a CRS line) is a header when none of its fields is a number. When it names the
     columns (case-insensitive; units in brackets such as ``Easting (m)`` are ignored) it maps them:
 
     ==========  ==================================================================
@@ -130,6 +137,8 @@ _AXIS_ORDERS = {"auto": "auto", "xy": "xy", "lonlat": "xy", "yx": "yx", "latlon"
 _NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 _DECIMAL_COMMA = re.compile(r"[+-]?[0-9]*,[0-9]+")
 _DIGITS = re.compile(r"[0-9]+")
+#: a CRS on a line of its own, in the spellings ODM reads there
+_CRS_LINE = re.compile(r"EPSG:\s*[0-9]+|WGS\s?84\s+UTM\s+[0-9]{1,2}\s*[NS]?|\+proj=\S.*", re.IGNORECASE)
 _ODM_UTM = re.compile(r"WGS\s?84\s+UTM\s+([0-9]{1,2})\s*([NS])?", re.IGNORECASE)
 
 
@@ -275,16 +284,28 @@ def read_control_points(source: Union[str, "os.PathLike[str]", TextIO], *,
     explicit = _parse_columns(columns) if columns is not None else None
     order = _parse_axis_order(axis_order)
     crs_obj = parse_crs(crs)
-    geographic, lat_first = _geographic_axes(crs_obj)
     if explicit is not None:
         _check_named_order(explicit, order, f"columns={columns!r}", ConfigError, axis_order)
 
     text, name = _read_text(source)
     lines = _data_lines(text)
+    file_crs = _file_crs(lines, name)
+    if file_crs is not None:
+        number = lines.pop(0)[0]
+        if crs_obj is None:
+            crs_obj = file_crs
+        elif not crs_obj.equals(file_crs, ignore_axis_order=True):
+            raise CoordinateFileError(
+                f"{name}:{number}: the file says its coordinates are in {file_crs.name} (this line), but "
+                f"the job's CRS is {crs_obj.name} ({crs!r}); find-gcp does not reproject: give the job "
+                f"the file's CRS, or remove the line if the coordinates are really in {crs!r}")
+        if not lines:
+            raise CoordinateFileError(f"{name}:{number}: only a CRS line, no control points")
     if not lines:
         what = "empty" if not text.strip() else "only comments and blank lines"
         raise CoordinateFileError(f"{name}: no control points: the file is {what}; expected "
                                   f"lines of 'label x y z' (e.g. '5;65.7885;287.7204;2.0694')")
+    geographic, lat_first = _geographic_axes(file_crs if file_crs is not None else crs_obj)
     if sep is None:
         sep = _detect_separator(line for _, line in lines)
         logger.debug("%s: separator %r detected", name, sep)
@@ -475,6 +496,28 @@ def _decode(data: bytes, name: str) -> str:
                            data[exc.start], encoding)
             return text
         raise  # unreachable: latin-1 decodes everything
+
+
+def declared_crs(source: Union[str, "os.PathLike[str]", TextIO]) -> Optional[pyproj.CRS]:
+    """The CRS that a control point file's CRS line declares (module doc), or None.
+
+    Raises CoordinateFileError for an unreadable file or a CRS line that names no CRS."""
+    text, name = _read_text(source)
+    return _file_crs(_data_lines(text), name)
+
+
+def _file_crs(lines: Sequence[Tuple[int, str]], name: str) -> Optional[pyproj.CRS]:
+    """The CRS of the file's CRS line, when its first data line is one."""
+    if not lines:
+        return None
+    number, line = lines[0]
+    spelled = line.strip().rstrip(";,\t ")
+    if _CRS_LINE.fullmatch(spelled) is None:
+        return None
+    try:
+        return parse_crs(spelled)
+    except CrsError as exc:
+        raise CoordinateFileError(f"{name}:{number}: the CRS line {spelled!r}: {exc}") from None
 
 
 def _data_lines(text: str) -> List[Tuple[int, str]]:
@@ -708,5 +751,5 @@ def _error_line(message: str) -> int:
     return int(match.group(1)) if match else 0
 
 
-__all__ = ["read_control_points", "parse_crs", "odm_crs_header", "MAX_MARKER_ID",
+__all__ = ["read_control_points", "declared_crs", "parse_crs", "odm_crs_header", "MAX_MARKER_ID",
            "MAX_REPORTED_ERRORS"]

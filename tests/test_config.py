@@ -122,6 +122,11 @@ def test_outputs_need_what_they_write_and_no_silent_reprojection(site):
         load_job(write_job(site, BASE.replace('crs = "EPSG:32634"\n', "")))
     with pytest.raises(ConfigError, match=r"outputs\[0\].crs: 'EPSG:4326' differs .* does not reproject"):
         load_job(write_job(site, BASE + 'crs = "EPSG:4326"\n'))
+    (site / "gcp.txt").write_text("EPSG:32634\n3 350000.0 5260000.0 112.0\n")  # the file says its CRS
+    load_job(write_job(site, BASE.replace('crs = "EPSG:32634"\n', "")))
+    with pytest.raises(ConfigError, match=r"outputs\[0\].crs: 'EPSG:4326' differs from the coordinates' CRS "
+                                          r"\(WGS 84 / UTM zone 34N, from .*gcp.txt\)"):
+        load_job(write_job(site, BASE.replace('crs = "EPSG:32634"\n', "") + 'crs = "EPSG:4326"\n'))
     job = load_job(write_job(site, BASE + "crs = 32634\n"))  # the same CRS, spelled otherwise
     assert job.outputs[0].crs == "32634"
     job = load_job(write_job(site, BASE + '[[outputs]]\nformat = "csv"\n[run]\noutput_dir = "o"\n'))

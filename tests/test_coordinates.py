@@ -15,6 +15,7 @@ import pytest
 from find_gcp.coordinates import (
     MAX_MARKER_ID,
     MAX_REPORTED_ERRORS,
+    declared_crs,
     odm_crs_header,
     parse_crs,
     read_control_points,
@@ -558,6 +559,74 @@ def test_crs_given_as_int_is_kept_on_the_set():
 def test_bad_crs_raises_crs_error_before_reading():
     with pytest.raises(CrsError):
         read("1;2;3;4\n", crs="EPSG:0")
+
+
+# ------------------------------------------------------------------------------ CRS line
+
+@pytest.mark.parametrize("line, epsg", [
+    ("EPSG:32634", 32634),
+    ("epsg:32634;", 32634),  # a spreadsheet's trailing separator
+    ("WGS84 UTM 34N", 32634),
+    ("WGS84 UTM 34S", 32734),
+    ("+proj=utm +zone=34 +datum=WGS84 +units=m +no_defs", 32634),
+])
+def test_crs_line_gives_the_set_its_crs(line, epsg):
+    points = read(f"# exported from the GNSS controller\n{line}\n5 650123.41 5234567.12 101.2\n"
+                  "6 650223.41 5234667.12 102.2\n")
+    assert points.crs.to_epsg() == epsg
+    assert triples(points.points) == [("5", "650123.41", "5234567.12", "101.2", 5),
+                                      ("6", "650223.41", "5234667.12", "102.2", 6)]
+
+
+def test_crs_line_not_warned_about_as_a_header(caplog):
+    with caplog.at_level(logging.WARNING, logger="find_gcp.coordinates"):
+        read("EPSG:32634\n5;650123.41;5234567.12;101.2\n")
+    assert not caplog.records
+
+
+def test_crs_line_then_header():
+    points = read("EPSG:32634\nname,northing,easting,height\nA7,5234567.12,650123.41,101.2\n")
+    (point,) = points.points
+    assert (point.label, point.text.x, point.text.y, point.marker_id) == ("A7", "650123.41", "5234567.12", 7)
+    assert points.crs.to_epsg() == 32634
+
+
+def test_crs_line_equal_to_the_jobs_is_fine():
+    points = read("EPSG:32634\n5 650123.41 5234567.12 101.2\n", crs=32634)
+    assert points.crs.to_epsg() == 32634 and len(points) == 1
+
+
+def test_crs_line_different_from_the_jobs_is_refused_naming_the_line():
+    message = error_of("# site 12\n\nEPSG:32634\n5 650123.41 5234567.12 101.2\n", crs="EPSG:32633")
+    assert message.startswith("<stream>:3: ")
+    assert "UTM zone 34N" in message and "UTM zone 33N" in message and "does not reproject" in message
+
+
+def test_crs_line_that_names_no_crs_is_an_error_naming_the_line():
+    message = error_of("EPSG:99999999\n5 650123.41 5234567.12 101.2\n")
+    assert message.startswith("<stream>:1: the CRS line 'EPSG:99999999'")
+    assert "hemisphere" in error_of("WGS84 UTM 34\n5 650123.41 5234567.12 101.2\n")
+
+
+def test_only_a_crs_line_is_an_error():
+    assert error_of("EPSG:32634\n\n") == "<stream>:1: only a CRS line, no control points"
+
+
+def test_geographic_crs_line_decides_the_axis_order():
+    # the file says lon, lat (+proj=longlat) while the job's EPSG:4326 says lat, lon: the
+    # file's own line describes its columns
+    (point,) = read("+proj=longlat +datum=WGS84\nGCP1;14.5;46.0;300\n", crs="EPSG:4326").points
+    assert (point.x, point.y) == (14.5, 46.0)
+    (point,) = read("EPSG:4326\nGCP1;46.0;14.5;300\n").points
+    assert (point.x, point.y) == (14.5, 46.0)
+
+
+def test_declared_crs_reads_only_the_crs_line(tmp_path):
+    path = tmp_path / "gcp.txt"
+    path.write_text("WGS84 UTM 33N\n5 650123.41 5234567.12 101.2\n")
+    assert declared_crs(path).to_epsg() == 32633
+    path.write_text("5 650123.41 5234567.12 101.2\n")
+    assert declared_crs(path) is None
 
 
 def test_projected_columns_never_swapped_even_for_northing_first_grid():

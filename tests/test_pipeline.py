@@ -188,3 +188,22 @@ def test_vanished_file_is_a_problem_not_a_crash(flight, tmp_path):
     root, _ = flight
     results, stats = process_images([str(tmp_path / "gone.JPG")], preset_config())
     assert results[0].problems[0].kind == "unreadable" and "vanished" in results[0].problems[0].message
+
+
+def test_crs_line_of_the_coordinate_file_reaches_the_odm_header(flight, tmp_path, capsys):
+    root, _ = flight
+    (tmp_path / "photos").symlink_to(root / "photos")
+    points = (root / "gcp.txt").read_text()
+    (tmp_path / "gcp.txt").write_text("EPSG:32634\n" + points)
+    job = job_file(tmp_path, "photos")
+    job.write_text(job.read_text().replace('crs = "EPSG:32634"\n', ""))
+    assert main(["run", str(job), "--no-cache", "-q"]) == 0
+    written = (tmp_path / "out" / "gcp_list.txt").read_text()
+    assert written.startswith("EPSG:32634\n") and len(written.splitlines()) > 1
+
+    # a file that says another CRS than the job's is refused, and the outputs are left as they were
+    (tmp_path / "gcp.txt").write_text("EPSG:32633\n" + points)
+    job.write_text(job_file(tmp_path, "photos").read_text())
+    assert main(["run", str(job), "--no-cache", "-q"]) != 0
+    assert "gcp.txt:1: the file says its coordinates are in WGS 84 / UTM zone 33N" in capsys.readouterr().err
+    assert (tmp_path / "out" / "gcp_list.txt").read_text() == written

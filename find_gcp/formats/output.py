@@ -27,7 +27,8 @@ def check_requirements(result: RunResult, fmt: OutputFormat) -> None:
         raise OutputError(
             f"{fmt.name} output needs the coordinates' CRS"
             + (f" of {source}" if source else "")
-            + ": add --epsg N or --crs ... (for example --epsg 32633 for WGS 84 / UTM zone 33N)"
+            + ": add --epsg N or --crs ... (for example --epsg 32633 for WGS 84 / UTM zone 33N), or write"
+            " it on the coordinate file's first line (EPSG:32633)"
         )
 
 
