@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 
 from ..errors import CalibrationError
+from ..formats.atomic import atomic_write_text
 from .boards import BoardSpec
 from .model import OPENCV_DIST_SIZES, CameraModel
 
@@ -43,10 +44,14 @@ def save(model: CameraModel, path: Union[str, os.PathLike], *, kind: Optional[st
         write_opencv(model, path)
         return
     data = to_odm(model, camera_id) if kind == "odm" else to_json(model)
+    _write(path, json.dumps(data, indent=2) + "\n")
+
+
+def _write(path: str, text: str) -> None:
+    """Replace ``path`` atomically: a camera file over an earlier one is never left half written."""
     try:
-        with open(path, "w", encoding="utf-8") as f:
-            json.dump(data, f, indent=2)
-            f.write("\n")
+        with atomic_write_text(path) as f:
+            f.write(text)
     except OSError as exc:
         raise CalibrationError(f"{path}: cannot write: {exc.strerror or exc}") from exc
 
@@ -70,9 +75,8 @@ def load(path: Union[str, os.PathLike]) -> CameraModel:
 # ---- OpenCV ------------------------------------------------------------------------------------
 
 def write_opencv(model: CameraModel, path: str) -> None:
-    fs = cv2.FileStorage(path, cv2.FILE_STORAGE_WRITE)
-    if not fs.isOpened():
-        raise CalibrationError(f"{path}: cannot write (folder missing or not writable?)")
+    # written in memory (the name's extension picks YAML or XML), then to the file atomically
+    fs = cv2.FileStorage(os.path.basename(path), cv2.FILE_STORAGE_WRITE | cv2.FILE_STORAGE_MEMORY)
     try:
         # Node names of OpenCV's calibration sample, which most tools read.
         fs.write("image_width", model.width)
@@ -84,8 +88,10 @@ def write_opencv(model: CameraModel, path: str) -> None:
         fs.write("distortion_model", model.model)
         if model.provenance.get("created"):
             fs.write("calibration_time", str(model.provenance["created"]))
+        text = fs.releaseAndGetString()
     finally:
         fs.release()
+    _write(path, text)
 
 
 def read_opencv(path: str) -> CameraModel:

@@ -1,9 +1,13 @@
-"""Write a file so that readers see either the old file or the complete new one, never half.
+"""Write files so that readers see either the old file or the complete new one, never half.
 
 A GCP file is often written over the one a surveyor already checked; a crash, a full disk or a
 bug in a writer must not leave a truncated ``gcp_list.txt`` that ODM would then read happily.
-So the text goes to a temporary file in the *same folder* (``os.replace`` is only atomic within
-one file system), is flushed and fsync'ed, and only then replaces the target.
+So the data goes to a temporary file in the *same folder* (``os.replace`` is only atomic within
+one file system), is flushed and fsync'ed, and only then replaces the target:
+
+- :func:`atomic_write_text`: a text stream (GCP files, summaries, caches, camera models);
+- :func:`write_files_atomically`: bytes for a set of files, all-or-nothing as far as a file
+  system allows (a PDF, one PNG per marker, an undistorted photo).
 """
 
 from __future__ import annotations
@@ -12,7 +16,9 @@ import contextlib
 import os
 import secrets
 from pathlib import Path
-from typing import Iterator, TextIO, Union
+from typing import Dict, Iterator, List, TextIO, Union
+
+from ..errors import OutputError
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -65,3 +71,36 @@ def _fsync_folder(folder: Path) -> None:
             os.fsync(fd)
         finally:
             os.close(fd)
+
+
+def write_files_atomically(files: Dict[Path, bytes]) -> List[Path]:
+    """Write every ``files[target]`` in full to a temporary next to its target, then rename the
+    temporaries over the targets. A failure while writing (unwritable folder, full disk) leaves no
+    target touched and no temporary behind (``OutputError``)."""
+    for target in files:
+        # checked up front: os.replace would fail only after earlier files had been replaced
+        if target.is_dir():
+            raise OutputError(f"cannot write {target}: it is a folder; choose another output name")
+    temps: List[Path] = []
+    try:
+        for target, data in files.items():
+            temp = target.with_name(f".{target.name}.{secrets.token_hex(4)}.tmp")
+            try:
+                with open(temp, "xb") as f:
+                    temps.append(temp)
+                    f.write(data)
+                    f.flush()
+                    os.fsync(f.fileno())
+            except OSError as exc:
+                raise OutputError(f"cannot write {target}: {exc.strerror or exc}; check that the folder "
+                                  f"{target.parent} exists and is writable") from exc
+        for temp, target in zip(temps, files):
+            os.replace(temp, target)
+        for folder in {target.parent for target in files}:
+            _fsync_folder(folder)
+    except BaseException:
+        for temp in temps:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(temp)
+        raise
+    return list(files)

@@ -9,7 +9,7 @@ from typing import Dict, List, Optional, Sequence, Union
 
 from .. import dictionaries
 from ..errors import ConfigError
-from .atomic import write_files_atomically
+from ..formats.atomic import write_files_atomically
 from .layout import FIT, Paper, parse_paper, sheet_pages
 from .pdf import pdf_bytes
 from .png import png_bytes

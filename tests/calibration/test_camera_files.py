@@ -1,3 +1,4 @@
+import errno
 import json
 
 import cv2
@@ -7,6 +8,7 @@ import pytest
 from find_gcp.calibration import CameraModel
 from find_gcp.calibration.camera_files import odm_camera_id, to_odm
 from find_gcp.errors import CalibrationError
+from find_gcp.formats import atomic
 
 
 def _model(**kw):
@@ -119,3 +121,20 @@ def test_scaled_to_keeps_pixel_edge_convention():
     assert m.K[0][2] == pytest.approx((2010.2 + 0.5) / 2 - 0.5)
     with pytest.raises(CalibrationError, match="aspect ratio"):
         _model().scaled_to(2000, 2000)
+
+
+@pytest.mark.parametrize("name", ["cam.yml", "cam.xml", "cam.json"])
+def test_a_failed_save_leaves_the_earlier_file(tmp_path, monkeypatch, name):
+    path = tmp_path / name
+    _model().save(path)
+    before = path.read_bytes()
+
+    def disk_full(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(atomic.os, "fsync", disk_full)
+    with pytest.raises(CalibrationError, match=rf"{name}: cannot write: No space left"):
+        _model(rms=0.5).save(path)
+    assert path.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == [name]
+    with pytest.raises(CalibrationError, match="cannot write"):
+        _model().save(tmp_path / "missing" / name)
