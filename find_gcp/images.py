@@ -131,9 +131,15 @@ def read_gray(path: Union[str, os.PathLike]) -> np.ndarray:
     empty, not an image, truncated, undecodable.
     """
     path = os.fspath(path)
+    return decode_gray(read_bytes(path), path)
+
+
+def read_bytes(path: Union[str, os.PathLike]) -> bytes:
+    """The bytes of an image file; ``ImageReadError`` saying why when they cannot be read."""
+    path = os.fspath(path)
     try:
         with open(path, "rb") as f:
-            data = f.read()
+            return f.read()
     except FileNotFoundError as exc:
         raise ImageReadError(f"{path}: file vanished before it could be read") from exc
     except PermissionError as exc:
@@ -142,11 +148,24 @@ def read_gray(path: Union[str, os.PathLike]) -> np.ndarray:
         raise ImageReadError(f"{path}: is a folder, not an image") from exc
     except OSError as exc:
         raise ImageReadError(f"{path}: cannot read: {exc.strerror or exc}") from exc
-    return decode_gray(data, path)
 
 
 def decode_gray(data: bytes, path: str = "<bytes>") -> np.ndarray:
     """Decode encoded image bytes as :func:`read_gray` does."""
+    image = decode_image(data, path, _READ_FLAGS)
+    if image.dtype != np.uint8:
+        # 16-bit TIFFs: scale to 8 bits, the detector's thresholds work on 0-255
+        image = cv2.convertScaleAbs(image, alpha=255.0 / max(1.0, float(image.max())))
+    if image.ndim == 3:
+        image = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    return image
+
+
+def decode_image(data: bytes, path: str = "<bytes>",
+                 flags: int = cv2.IMREAD_UNCHANGED | cv2.IMREAD_IGNORE_ORIENTATION) -> np.ndarray:
+    """Decode image bytes with OpenCV ``flags`` (default: as stored, channels and depth kept,
+    EXIF orientation ignored), after the checks a cut-off or mislabelled file fails:
+    ``ImageReadError`` for empty, not an image, truncated and undecodable data."""
     if not data:
         raise ImageReadError(f"{path}: empty file (0 bytes)")
     kind = next((k for magic, k in _SIGNATURES if data.startswith(magic)), None)
@@ -156,16 +175,16 @@ def decode_gray(data: bytes, path: str = "<bytes>") -> np.ndarray:
         # OpenCV decodes a cut-off JPEG with a grey lower part and only a warning; a photo with
         # a grey band is worse than a reported one.
         raise ImageReadError(f"{path}: truncated JPEG (no end-of-image marker); copy it again from the card")
-    buf = np.frombuffer(data, dtype=np.uint8)
-    image = cv2.imdecode(buf, _READ_FLAGS)
+    image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), flags)
     if image is None or image.size == 0:
         raise ImageReadError(f"{path}: corrupt {kind} image (OpenCV could not decode it)")
-    if image.dtype != np.uint8:
-        # 16-bit TIFFs: scale to 8 bits, the detector's thresholds work on 0-255
-        image = cv2.convertScaleAbs(image, alpha=255.0 / max(1.0, float(image.max())))
-    if image.ndim == 3:
-        image = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
     return image
+
+
+def read_problem(path: str, exc: ImageReadError) -> Problem:
+    """The :class:`Problem` of a photo that could not be read (its message without the path)."""
+    message, prefix = str(exc), f"{path}: "
+    return Problem(path, message[len(prefix):] if message.startswith(prefix) else message, "unreadable")
 
 
 def file_identity(path: str) -> Tuple[int, int]:

@@ -34,7 +34,7 @@ from typing import Callable, Dict, Iterable, List, Optional, Sequence, Tuple, Un
 
 from .detect import Detector, DetectorConfig, preset_config
 from .errors import ConfigError, ImageReadError
-from .images import discover_images, file_identity, read_gray
+from .images import discover_images, file_identity, read_gray, read_problem
 from .measurements import assemble
 from .types import ControlPointSet, ImageResult, Problem, RunResult, RunSummary
 
@@ -52,11 +52,7 @@ def process_image(path: str, detector: Detector) -> ImageResult:
         gray = read_gray(path)
     except ImageReadError as exc:
         logger.warning("%s", exc)
-        message = str(exc)
-        prefix = f"{path}: "
-        if message.startswith(prefix):
-            message = message[len(prefix):]
-        return ImageResult(path=path, width=0, height=0, problems=(Problem(path, message, "unreadable"),))
+        return ImageResult(path=path, width=0, height=0, problems=(read_problem(path, exc),))
     result = detector.detect(gray, image=path)
     for problem in result.problems:
         logger.warning("%s", problem)
