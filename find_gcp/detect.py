@@ -138,12 +138,12 @@ class DetectorConfig:
 
 
 _NON_ARUCO = ("dictionary", "preset")
-#: find-gcp's own settings: validated and layered like the ArUco ones, never given to OpenCV
 #: the share of ``max_cell_misfit`` a spot-like id (a dark square with one small clump of white
 #: cells, ``dictionaries.spot_like``) may misfit: on the strata bench most false reads that
 #: survive the full bar are of these ids (a look-alike's light spot matches them)
 SPOT_MISFIT_FACTOR = 0.7
 
+#: find-gcp's own settings: validated and layered like the ArUco ones, never given to OpenCV
 OWN_SETTINGS = ("align_template", "min_decode_margin", "max_cell_misfit", "second_look")
 
 
