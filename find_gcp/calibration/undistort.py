@@ -13,8 +13,10 @@ steps on the forward model (``projectPoints``), whatever the number of coefficie
 
 from __future__ import annotations
 
+import io
 import logging
 import os
+from pathlib import Path
 from typing import Dict, Optional, Tuple, Union
 
 import cv2
@@ -111,27 +113,38 @@ class Undistorter:
         return cv2.remap(image, m1, m2, self.interpolation, borderMode=cv2.BORDER_CONSTANT)
 
     def undistort_file(self, src: Union[str, os.PathLike], dst: Union[str, os.PathLike], quality: int = 95) -> CameraModel:
-        """Undistort a photo file into ``dst`` keeping its EXIF bytes; returns the output camera."""
+        """Undistort a photo file into ``dst`` keeping its EXIF bytes; returns the output camera.
+
+        The photo must read whole (``ImageReadError`` for an empty, truncated or undecodable
+        file, as ``find_gcp.images`` checks it for detection); ``dst`` is replaced atomically,
+        so an earlier copy is never left half written (``OutputError`` when it cannot be)."""
         from PIL import Image
 
+        from ..formats.atomic import write_files_atomically
+        from ..images import decode_image, read_bytes
+
         src, dst = os.fspath(src), os.fspath(dst)
-        image = cv2.imread(src, cv2.IMREAD_UNCHANGED | cv2.IMREAD_IGNORE_ORIENTATION)
-        if image is None:
-            raise CalibrationError(f"{src}: cannot read the image")
+        data = read_bytes(src)
+        image = decode_image(data, src)
         out = self.undistort(image)
         try:
-            with Image.open(src) as im:
+            with Image.open(io.BytesIO(data)) as im:
                 exif = im.info.get("exif")
         except OSError:
             exif = None
         if out.ndim == 3:
             out = cv2.cvtColor(out, cv2.COLOR_BGRA2RGBA if out.shape[2] == 4 else cv2.COLOR_BGR2RGB)
-        pil = Image.fromarray(out)
+        kind = Image.registered_extensions().get(os.path.splitext(dst)[1].lower())
+        if kind is None:
+            raise CalibrationError(f"{dst}: cannot tell the image format from the name; use .jpg, .png or .tif")
         kwargs = {"exif": exif} if exif else {}
-        if dst.lower().endswith((".jpg", ".jpeg")):
+        if kind == "JPEG":
             kwargs.update(quality=quality, subsampling=0)
+        encoded = io.BytesIO()
         try:
-            pil.save(dst, **kwargs)
-        except OSError as exc:
-            raise CalibrationError(f"{dst}: cannot write: {exc}") from exc
+            Image.fromarray(out).save(encoded, format=kind, **kwargs)
+        except (OSError, ValueError, TypeError) as exc:
+            raise CalibrationError(f"{dst}: cannot write a {kind} of this photo ({out.dtype}, "
+                                   f"{1 if out.ndim == 2 else out.shape[2]} channels): {exc}") from exc
+        write_files_atomically({Path(dst): encoded.getvalue()})
         return self._tables((int(image.shape[1]), int(image.shape[0])))[2]

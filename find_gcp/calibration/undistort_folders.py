@@ -1,0 +1,116 @@
+"""Undistorted copies of survey photos and folders, as ``find-gcp undistort`` writes them.
+
+Paths: a folder given as input is mirrored below the output folder (``flight/100MEDIA/DJI_0001.JPG``
+-> ``out/100MEDIA/DJI_0001.JPG``), so the photos of two camera folders, which both start at
+DJI_0001, stay apart; a photo given by name goes to the output folder itself. Two photos that
+would land on one output name (also when they differ only in case, as on Windows and macOS
+disks) are refused before anything is written, as is an output that would replace its own
+photo. Photos already inside the output folder are not taken as inputs again.
+
+Reads: a photo that does not read whole (empty, truncated, not an image) is skipped and
+reported, the others are written; each output photo is written atomically.
+
+The pinhole model of the outputs goes beside them, ``camera.yml`` and ``camera.json``
+(``camera_<w>x<h>.*`` per size when the photos have several sizes).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from dataclasses import dataclass
+from typing import Callable, Dict, Iterable, List, Optional, Sequence, Tuple, Union
+
+from ..errors import ConfigError, ImageReadError
+from ..images import discover_images, read_problem
+from ..types import Problem
+from .model import CameraModel
+from .undistort import Undistorter
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class UndistortRun:
+    """What :func:`undistort_photos` did."""
+
+    #: (photo, its undistorted copy), in input order
+    written: Tuple[Tuple[str, str], ...]
+    #: inputs that do not exist and photos that did not read, each skipped
+    problems: Tuple[Problem, ...]
+    #: the camera model files written (the outputs' pinhole model)
+    cameras: Tuple[str, ...]
+
+
+def output_paths(names: Sequence[Union[str, "os.PathLike[str]"]], out_dir: Union[str, "os.PathLike[str]"], *,
+                 recursive: bool = True) -> Tuple[List[Tuple[str, str]], List[Problem]]:
+    """(photo, output path) pairs for ``names`` (photos and folders) and the inputs' problems;
+    ``ConfigError`` when two photos would share an output or an output would replace its photo."""
+    out_root = os.path.abspath(out_dir)
+    pairs: List[Tuple[str, str]] = []
+    problems: List[Problem] = []
+    for raw in names:
+        name = os.fspath(raw)
+        found = discover_images([name], recursive=recursive)
+        problems.extend(found.problems)
+        folder = os.path.isdir(name)
+        # an output folder inside the input folder holds the copies of an earlier run
+        nested = folder and out_root != os.path.abspath(name) and _inside(out_root, os.path.abspath(name))
+        for photo in found.images:
+            if nested and _inside(photo, out_root):
+                logger.info("%s: inside the output folder, not taken as input", photo)
+                continue
+            rel = os.path.relpath(photo, name) if folder else os.path.basename(photo)
+            pairs.append((photo, os.path.join(out_root, rel)))
+    owner: Dict[str, str] = {}
+    for photo, dst in pairs:
+        if os.path.abspath(photo) == dst:
+            raise ConfigError(f"{dst}: the undistorted copy would replace the photo itself; choose another "
+                              "output folder")
+        key = os.path.normcase(dst).lower()
+        if key in owner and owner[key] != photo:
+            raise ConfigError(f"{owner[key]} and {photo} would both be written as {dst}; give the folder that "
+                              "holds both (its sub-folders are kept), or undistort them into separate folders")
+        owner[key] = photo
+    return pairs, problems
+
+
+def _inside(path: str, folder: str) -> bool:
+    """True when ``path`` is ``folder`` or below it (both absolute)."""
+    return os.path.commonpath([os.path.abspath(path), folder]) == folder
+
+
+def undistort_photos(model: CameraModel, names: Sequence[Union[str, "os.PathLike[str]"]],
+                     out_dir: Union[str, "os.PathLike[str]"], *, alpha: float = 0.0, recursive: bool = True,
+                     progress: Optional[Callable[[int, int], None]] = None) -> UndistortRun:
+    """Undistort the photos named by ``names`` (photos and folders) into ``out_dir``; see the
+    module text. ``progress(done, total)`` is called after each photo."""
+    pairs, problems = output_paths(names, out_dir, recursive=recursive)
+    if not pairs:
+        where = ", ".join(os.fspath(n) for n in names)
+        raise ConfigError(f"no photos found in {where} (looked for .jpg .jpeg .png .tif .tiff)")
+    undistorter = Undistorter(model, alpha)
+    written: List[Tuple[str, str]] = []
+    models: Dict[Tuple[int, int], CameraModel] = {}
+    for done, (photo, dst) in enumerate(pairs, start=1):
+        os.makedirs(os.path.dirname(dst), exist_ok=True)
+        try:
+            cam = undistorter.undistort_file(photo, dst)
+        except ImageReadError as exc:
+            logger.info("skipped %s", exc)
+            problems.append(read_problem(photo, exc))
+        else:
+            models[cam.size] = cam
+            written.append((photo, dst))
+        if progress is not None:
+            progress(done, len(pairs))
+    return UndistortRun(tuple(written), tuple(problems), tuple(_save_models(models, os.path.abspath(out_dir))))
+
+
+def _save_models(models: Dict[Tuple[int, int], CameraModel], out_dir: str) -> Iterable[str]:
+    for size, cam in sorted(models.items()):
+        stem = "camera" if len(models) == 1 else f"camera_{size[0]}x{size[1]}"
+        for ext in (".yml", ".json"):
+            path = os.path.join(out_dir, stem + ext)
+            cam.save(path)
+            yield path
