@@ -28,6 +28,10 @@ def _freeze(mapping: Optional[Mapping[str, Any]]) -> Mapping[str, Any]:
     return MappingProxyType(dict(mapping or {}))
 
 
+def _rebuild(*fields: Any) -> "CameraModel":
+    return CameraModel(*fields)
+
+
 @dataclass(frozen=True, eq=False)
 class CameraModel:
     """Intrinsics and distortion of one camera at one image size (OpenCV conventions: pixel
@@ -80,6 +84,11 @@ class CameraModel:
                 dict(self.provenance), dict(self.diagnostics)) == (
             other.width, other.height, other.K, other.dist, other.model, other.rms, other.per_view_errors,
             other.board, dict(other.provenance), dict(other.diagnostics))
+
+    def __reduce__(self):
+        # the read-only mapping views do not pickle; worker processes get models by pickle
+        return (_rebuild, (self.width, self.height, self.K, self.dist, self.model, self.rms, self.per_view_errors,
+                           self.board, dict(self.provenance), dict(self.diagnostics)))
 
     # ---- numpy views and conveniences ---------------------------------------------------
 

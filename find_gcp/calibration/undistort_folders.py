@@ -8,7 +8,8 @@ disks) are refused before anything is written, as is an output that would replac
 photo. Photos already inside the output folder are not taken as inputs again.
 
 Reads: a photo that does not read whole (empty, truncated, not an image) is skipped and
-reported, the others are written; each output photo is written atomically.
+reported, the others are written; each output photo is written atomically. Photos are shared
+by worker processes as in detection (``find_gcp.workers``).
 
 The pinhole model of the outputs goes beside them, ``camera.yml`` and ``camera.json``
 (``camera_<w>x<h>.*`` per size when the photos have several sizes).
@@ -24,6 +25,7 @@ from typing import Callable, Dict, Iterable, List, Optional, Sequence, Tuple, Un
 from ..errors import ConfigError, ImageReadError
 from ..images import discover_images, read_problem
 from ..types import Problem
+from ..workers import quiet_worker, run_in_pool, worker_count
 from .model import CameraModel
 from .undistort import Undistorter
 
@@ -82,29 +84,60 @@ def _inside(path: str, folder: str) -> bool:
 
 def undistort_photos(model: CameraModel, names: Sequence[Union[str, "os.PathLike[str]"]],
                      out_dir: Union[str, "os.PathLike[str]"], *, alpha: float = 0.0, recursive: bool = True,
-                     progress: Optional[Callable[[int, int], None]] = None) -> UndistortRun:
+                     workers: Optional[int] = 1, progress: Optional[Callable[[int, int], None]] = None) -> UndistortRun:
     """Undistort the photos named by ``names`` (photos and folders) into ``out_dir``; see the
-    module text. ``progress(done, total)`` is called after each photo."""
+    module text. ``workers`` processes share the photos (0 or None: one per core; 1: this
+    process), each building the remap tables once per photo size. ``progress(done, total)`` is
+    called after each photo. The result does not depend on the number of workers."""
     pairs, problems = output_paths(names, out_dir, recursive=recursive)
     if not pairs:
         where = ", ".join(os.fspath(n) for n in names)
         raise ConfigError(f"no photos found in {where} (looked for .jpg .jpeg .png .tif .tiff)")
-    undistorter = Undistorter(model, alpha)
-    written: List[Tuple[str, str]] = []
-    models: Dict[Tuple[int, int], CameraModel] = {}
-    for done, (photo, dst) in enumerate(pairs, start=1):
-        os.makedirs(os.path.dirname(dst), exist_ok=True)
-        try:
-            cam = undistorter.undistort_file(photo, dst)
-        except ImageReadError as exc:
-            logger.info("skipped %s", exc)
-            problems.append(read_problem(photo, exc))
-        else:
-            models[cam.size] = cam
-            written.append((photo, dst))
+    Undistorter(model, alpha)  # checks alpha here, not in every worker
+    for folder in sorted({os.path.dirname(dst) for _, dst in pairs}):
+        os.makedirs(folder, exist_ok=True)
+    outcome: Dict[str, Union[CameraModel, Problem]] = {}
+
+    def done(result: Union[CameraModel, Problem], item: tuple) -> None:
+        outcome[item[0][0]] = result
         if progress is not None:
-            progress(done, len(pairs))
+            progress(len(outcome), len(pairs))
+
+    n = min(worker_count(workers), len(pairs))
+    if n <= 1:
+        undistorter = Undistorter(model, alpha)
+        for pair in pairs:
+            done(_undistort_one(undistorter, pair), (pair,))
+    else:
+        run_in_pool([(pair,) for pair in pairs], _work, n, _init_worker, (model, alpha), done)
+    written = [(photo, dst) for photo, dst in pairs if isinstance(outcome[photo], CameraModel)]
+    problems += [r for r in outcome.values() if isinstance(r, Problem)]
+    models = {r.size: r for r in outcome.values() if isinstance(r, CameraModel)}
     return UndistortRun(tuple(written), tuple(problems), tuple(_save_models(models, os.path.abspath(out_dir))))
+
+
+_worker_undistorter: Optional[Undistorter] = None
+
+
+def _init_worker(model: CameraModel, alpha: float) -> None:
+    global _worker_undistorter
+    quiet_worker()
+    _worker_undistorter = Undistorter(model, alpha)
+
+
+def _work(pair: Tuple[str, str]) -> Union[CameraModel, Problem]:
+    assert _worker_undistorter is not None, "worker not initialised"
+    return _undistort_one(_worker_undistorter, pair)
+
+
+def _undistort_one(undistorter: Undistorter, pair: Tuple[str, str]) -> Union[CameraModel, Problem]:
+    """Undistort one photo: the output camera, or the problem of a photo that did not read."""
+    photo, dst = pair
+    try:
+        return undistorter.undistort_file(photo, dst)
+    except ImageReadError as exc:
+        logger.info("skipped %s", exc)
+        return read_problem(photo, exc)
 
 
 def _save_models(models: Dict[Tuple[int, int], CameraModel], out_dir: str) -> Iterable[str]:

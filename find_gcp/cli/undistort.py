@@ -9,6 +9,7 @@ import sys
 
 from ..calibration.model import CameraModel
 from ..calibration.undistort_folders import undistort_photos
+from ..errors import ConfigError
 
 logger = logging.getLogger("find_gcp.cli")
 
@@ -23,6 +24,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="folder for the undistorted photos")
     p.add_argument("--alpha", type=float, default=0.0,
                    help="0 keeps valid pixels only (crops the border, default), 1 keeps all source pixels")
+    p.add_argument("-j", "--workers", type=int, default=0, metavar="N",
+                   help="worker processes (default 0: one per core; 1: no pool)")
     p.add_argument("--no-recursive", dest="recursive", action="store_false")
     p.add_argument("--strict", action="store_true",
                    help="exit 1 when a photo was skipped (unreadable) or an input is missing")
@@ -46,8 +49,10 @@ def run(args: argparse.Namespace) -> int:
         bar.update(done - bar.n)
 
     try:
+        if args.workers < 0:
+            raise ConfigError(f"-j/--workers must be 0 (one per core) or more, got {args.workers}")
         outcome = undistort_photos(model, args.names, args.output, alpha=args.alpha, recursive=args.recursive,
-                                progress=progress if bar is not None else None)
+                                   workers=args.workers, progress=progress if bar is not None else None)
     finally:
         if bar is not None:
             bar.close()

@@ -107,3 +107,22 @@ def test_cli_reports_skipped_photos_and_strict_fails(flight, model, tmp_path, ca
     a, b = flight / "100MEDIA" / "DJI_0001.JPG", flight / "101MEDIA" / "DJI_0001.JPG"
     assert main(["undistort", str(a), str(b), "--camera", str(tmp_path / "cam.yml"), "-o", str(tmp_path / "x")]) == 1
     assert "would both be written as" in capsys.readouterr().err
+
+
+def test_two_workers_write_the_same_bytes(flight, model, tmp_path):
+    serial = undistort_photos(model, [flight], tmp_path / "one", workers=1)
+    pooled = undistort_photos(model, [flight], tmp_path / "two", workers=2)
+    assert [os.path.relpath(d, tmp_path / "one") for _, d in serial.written] == \
+        [os.path.relpath(d, tmp_path / "two") for _, d in pooled.written]
+    assert serial.problems == pooled.problems and len(serial.written) == 2
+    for (_, a), (_, b) in zip(serial.written, pooled.written):
+        assert open(a, "rb").read() == open(b, "rb").read()
+    assert (tmp_path / "one" / "camera.yml").read_bytes() == (tmp_path / "two" / "camera.yml").read_bytes()
+
+
+def test_calibrated_models_cross_to_worker_processes(full_calibration):
+    import pickle
+
+    camera = full_calibration.camera
+    assert camera.board is not None and camera.diagnostics
+    assert pickle.loads(pickle.dumps(camera)) == camera

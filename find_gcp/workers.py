@@ -1,0 +1,75 @@
+"""Worker processes: how many, how they start, and a pool that keeps little in flight.
+
+Detection (``find_gcp.pipeline``) and undistortion (``find_gcp.calibration.undistort_folders``)
+both run one photo per task in a pool of processes (``spawn``/``forkserver``-safe: top-level
+work and initializer functions, the per-worker state built once in the initializer). At most
+``2 x workers`` tasks are in flight, so each worker holds one decoded photo and has the next
+queued: memory does not grow with the survey.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+import os
+import signal
+from typing import Any, Callable, Dict, Iterable, Optional, Sequence, Tuple
+
+
+def worker_count(workers: Optional[int]) -> int:
+    """``workers`` as asked; 0 or None means one per core this process may use."""
+    if workers:
+        return workers
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def quiet_worker() -> None:
+    """For a worker's initializer: one OpenCV thread (N processes x OpenCV's own thread pool
+    would oversubscribe the cores), and Ctrl-C left to the parent, which shuts the pool down
+    (workers printing tracebacks would only bury its message)."""
+    import cv2
+
+    cv2.setNumThreads(1)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _mp_context():
+    # fork after threads (tqdm's monitor, OpenCV's pool) can deadlock a child; forkserver forks
+    # from a clean single-threaded server, spawn is the portable fallback (Windows, macOS)
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        ctx = multiprocessing.get_context("forkserver")
+        # the server imports OpenCV and numpy once; every worker forked from it starts warm
+        ctx.set_forkserver_preload(["find_gcp.pipeline"])
+        return ctx
+    return multiprocessing.get_context("spawn")
+
+
+def run_in_pool(items: Iterable[Tuple[Any, ...]], work: Callable[[Any], Any], n: int,
+                initializer: Callable[..., None], initargs: Sequence[Any], done: Callable[[Any, tuple], None]) -> None:
+    """``work(item[0])`` for each item in ``n`` worker processes; ``done(result, item)`` is called
+    in this process as results arrive (those finishing together in item order). An exception
+    in ``work`` or ``done`` cancels what is queued and propagates."""
+    pending: Dict[cf.Future, tuple] = {}
+    queue = iter(items)
+    with cf.ProcessPoolExecutor(max_workers=n, mp_context=_mp_context(), initializer=initializer,
+                                initargs=tuple(initargs)) as pool:
+        try:
+            while True:
+                while len(pending) < 2 * n:
+                    item = next(queue, None)
+                    if item is None:
+                        break
+                    pending[pool.submit(work, item[0])] = item
+                if not pending:
+                    break
+                finished, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+                for future in sorted(finished, key=lambda f: pending[f][0]):
+                    item = pending.pop(future)
+                    done(future.result(), item)
+        except BaseException:
+            for future in pending:
+                future.cancel()
+            raise
