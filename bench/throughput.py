@@ -34,7 +34,8 @@ import numpy as np
 
 from find_gcp.detect import build_config
 from find_gcp.images import read_gray
-from find_gcp.pipeline import find_gcps, process_images, worker_count
+from find_gcp.pipeline import find_gcps, process_images
+from find_gcp.workers import worker_count
 from find_gcp.synthetic.flight import make_flight
 
 WIDTH, HEIGHT = 5472, 3648

@@ -17,9 +17,14 @@ Layout (every table and key optional unless marked; see ``sample_configs/`` for 
     [coordinates]                        # the GCP coordinate file (needed by ODM, VisualSfM...)
     path = "gcp.txt"                     # required in this table
     separator = ";"                      # default: detected
-    crs = "EPSG:32634"
+    crs = "EPSG:32634"                   # default: the file's CRS line (EPSG:32634), if it has one
     columns = "label,x,y,z"
     axis_order = "auto"
+
+    [camera]                             # a calibrated camera (find-gcp calibrate)
+    path = "camera.yml"                  # required in this table: OpenCV YAML/XML, find-gcp or ODM JSON
+    undistort_points = true              # write pixel coordinates in the frame of the photos that
+    alpha = 0.0                          #   find-gcp undistort --alpha writes (default false, 0)
 
     [[outputs]]                          # one table per file written (at least one)
     format = "ODM"                       # required; find_gcp.formats.format_names()
@@ -50,6 +55,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import glob
+import logging
 import os
 import sys
 from dataclasses import dataclass
@@ -64,6 +70,8 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
+logger = logging.getLogger(__name__)
+
 PathLike = Union[str, "os.PathLike[str]"]
 
 #: what the command line may override, each replacing the job file's value when not None:
@@ -71,6 +79,8 @@ PathLike = Union[str, "os.PathLike[str]"]
 #: workers, no_cache, rebuild, strict, outputs (OutputSpecs)
 OVERRIDES = ("inputs", "recursive", "preset", "dictionary", "detector", "limit", "workers", "no_cache",
              "rebuild", "strict", "outputs")
+#: (the job file's [camera] and [coordinates] have no command-line overrides: find-gcp detect
+#: refuses their flags with --config)
 
 #: file names written into ``output_dir`` next to the outputs
 SUMMARY_NAME = "summary.json"
@@ -86,6 +96,17 @@ class CoordinatesSpec:
     crs: Optional[str] = None
     columns: Optional[str] = None
     axis_order: str = "auto"
+
+
+@dataclass(frozen=True)
+class CameraSpec:
+    """A calibrated camera, and whether pixel coordinates are written undistorted with it."""
+
+    path: str
+    #: write every pixel coordinate in the frame of the photos ``find-gcp undistort`` writes
+    undistort_points: bool = False
+    #: that frame's ``alpha``: 0 keeps valid pixels only, 1 every source pixel
+    alpha: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -109,6 +130,7 @@ class Job:
     detector: DetectorConfig
     outputs: Tuple[OutputSpec, ...]
     coordinates: Optional[CoordinatesSpec] = None
+    camera: Optional[CameraSpec] = None
     recursive: bool = True
     include: Tuple[str, ...] = ()
     exclude: Tuple[str, ...] = ()
@@ -147,6 +169,11 @@ _SCHEMA: Dict[str, Dict[str, Tuple[tuple, str]]] = {
         "crs": ((str, int), "a CRS such as \"EPSG:32634\" or 32634"),
         "columns": ((str, list), "a column order such as \"label,x,y,z\""),
         "axis_order": ((str,), "auto, xy, lonlat, yx or latlon"),
+    },
+    "camera": {
+        "path": ((str,), "the path of a camera model file (camera.yml)"),
+        "undistort_points": ((bool,), "true or false"),
+        "alpha": ((int, float), "a number from 0 (valid pixels only) to 1 (every source pixel)"),
     },
     "outputs": {
         "format": ((str,), "an output format name"),
@@ -294,6 +321,15 @@ def job_from_dict(data: Mapping[str, Any], *, source: str = "<job>", base: PathL
             columns=",".join(columns) if isinstance(columns, list) else columns,
             axis_order=c.get("axis_order", "auto"))
 
+    # [camera]
+    camera = None
+    if "camera" in data:
+        cam_t = check.table(data["camera"], "camera", _SCHEMA["camera"])
+        if "path" not in cam_t:
+            raise check.fail("camera.path", "missing: the camera model file, e.g. path = \"camera.yml\"")
+        camera = camera_spec(resolve(cam_t["path"]), bool(cam_t.get("undistort_points", False)),
+                             float(cam_t.get("alpha", 0.0)), f"{source}: camera")
+
     # [run]
     run_t = check.table(data.get("run", {}), "run", _SCHEMA["run"])
     output_dir = resolve(run_t.get("output_dir", "."))
@@ -325,12 +361,30 @@ def job_from_dict(data: Mapping[str, Any], *, source: str = "<job>", base: PathL
     unknown = set(overrides) - set(OVERRIDES)
     if unknown:
         raise ConfigError(f"internal: unknown job overrides {sorted(unknown)}")
-    job = Job(inputs=inputs, detector=config, outputs=outputs, coordinates=coordinates, recursive=recursive,
+    job = Job(inputs=inputs, detector=config, outputs=outputs, coordinates=coordinates, camera=camera,
+              recursive=recursive,
               include=include, exclude=exclude, limit=limit, workers=workers,
               cache_path=os.path.join(output_dir, CACHE_NAME) if use_cache else None, rebuild=rebuild,
               strict=strict, summary_path=os.path.join(output_dir, SUMMARY_NAME), source=source)
     validate_outputs(job)
     return job
+
+
+def camera_spec(path: str, undistort_points: bool, alpha: float, where: str) -> CameraSpec:
+    """A checked :class:`CameraSpec`: the model file must load and ``alpha`` be within 0..1;
+    ``where`` leads the messages (the job file's table, or the command line)."""
+    from .calibration.model import CameraModel
+
+    if not 0.0 <= alpha <= 1.0:
+        raise ConfigError(f"{where}: alpha must be from 0 (valid pixels only) to 1 (every source pixel), got {alpha:g}")
+    try:
+        CameraModel.load(path)
+    except FindGcpError as exc:
+        raise ConfigError(f"{where}: {exc}") from exc
+    if not undistort_points:
+        logger.warning("%s: a camera is given but undistort_points is off: pixel coordinates stay in the photos' "
+                       "own (distorted) frame", where)
+    return CameraSpec(path, undistort_points, alpha)
 
 
 def _output(o: Any, index: int, check: _Checker, output_dir: str, resolve) -> OutputSpec:

@@ -10,33 +10,33 @@ Two doors, one engine:
 One unreadable photo is a *problem* recorded in the result, never an exception that ends a run
 of 2,000 photos.
 
-Parallelism: a pool of worker processes (``spawn``/``forkserver``-safe: a top-level worker
-function, the detector built once per worker in the initializer). Each worker holds one decoded
-photo at a time and the main process keeps at most ``2 x workers`` photos in flight, so memory
-does not grow with the survey. Results come back in completion order, are appended to the cache
+Parallelism: a pool of worker processes (``find_gcp.workers``: the detector built once per
+worker in the initializer, at most ``2 x workers`` photos in flight, so memory does not grow
+with the survey). Results come back in completion order, are appended to the cache
 by the main process only, and are sorted by path before anything is assembled or written: the
 outputs do not depend on the worker count or on timing.
 """
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import fnmatch
 import logging
-import multiprocessing
 import os
-import signal
 import sys
 import time
 from collections import Counter, defaultdict
 from dataclasses import dataclass, field
-from typing import Callable, Dict, Iterable, List, Optional, Sequence, Tuple, Union
+from typing import TYPE_CHECKING, Callable, Dict, Iterable, List, Optional, Sequence, Tuple, Union
 
 from .detect import Detector, DetectorConfig, preset_config
 from .errors import ConfigError, ImageReadError
 from .images import discover_images, file_identity, read_gray, read_problem
 from .measurements import assemble
 from .types import ControlPointSet, ImageResult, Problem, RunResult, RunSummary
+from .workers import quiet_worker, run_in_pool, worker_count
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .calibration.model import CameraModel
 
 logger = logging.getLogger(__name__)
 
@@ -65,42 +65,15 @@ _worker_detector: Optional[Detector] = None
 
 
 def _init_worker(config: DetectorConfig) -> None:
-    """Once per worker process: one detector, one OpenCV thread, Ctrl-C left to the parent."""
+    """Once per worker process: one detector (and :func:`find_gcp.workers.quiet_worker`)."""
     global _worker_detector
-    import cv2
-
-    # N processes x OpenCV's own thread pool would oversubscribe the cores
-    cv2.setNumThreads(1)
-    # the parent sees Ctrl-C too and shuts the pool down; workers printing tracebacks would
-    # only bury its message
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    quiet_worker()
     _worker_detector = Detector(config)
 
 
 def _work(path: str) -> ImageResult:
     assert _worker_detector is not None, "worker not initialised"
     return process_image(path, _worker_detector)
-
-
-def _mp_context():
-    # fork after threads (tqdm's monitor, OpenCV's pool) can deadlock a child; forkserver forks
-    # from a clean single-threaded server, spawn is the portable fallback (Windows, macOS)
-    if "forkserver" in multiprocessing.get_all_start_methods():
-        ctx = multiprocessing.get_context("forkserver")
-        # the server imports OpenCV and numpy once; every worker forked from it starts warm
-        ctx.set_forkserver_preload(["find_gcp.pipeline"])
-        return ctx
-    return multiprocessing.get_context("spawn")
-
-
-def worker_count(workers: Optional[int]) -> int:
-    """``workers`` as asked; 0 or None means one per core this process may use."""
-    if workers:
-        return workers
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # not Linux
-        return max(1, os.cpu_count() or 1)
 
 
 @dataclass
@@ -162,35 +135,9 @@ def process_images(
         for path, ident in todo:
             done(process_image(path, detector), ident)
     else:
-        _run_pool(todo, config, n, done)
+        run_in_pool(todo, _work, n, _init_worker, (config,), lambda result, item: done(result, item[1]))
     results.sort(key=lambda r: r.path)
     return results, stats
-
-
-def _run_pool(todo, config: DetectorConfig, n: int, done) -> None:
-    pending: Dict[cf.Future, tuple] = {}
-    queue = iter(todo)
-    with cf.ProcessPoolExecutor(max_workers=n, mp_context=_mp_context(), initializer=_init_worker,
-                                initargs=(config,)) as pool:
-        try:
-            while True:
-                # at most 2 photos per worker in flight: each worker has its next one queued,
-                # nothing more is decoded or held anywhere
-                while len(pending) < 2 * n:
-                    item = next(queue, None)
-                    if item is None:
-                        break
-                    pending[pool.submit(_work, item[0])] = item
-                if not pending:
-                    break
-                finished, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
-                for future in sorted(finished, key=lambda f: pending[f][0]):
-                    path, ident = pending.pop(future)
-                    done(future.result(), ident)
-        except BaseException:
-            for future in pending:
-                future.cancel()
-            raise
 
 
 # ------------------------------------------------------------------------------ assembly
@@ -207,6 +154,8 @@ def find_gcps(
     workers: Optional[int] = 1,
     cache_path: Optional[PathLike] = None,
     rebuild: bool = False,
+    undistort: Optional["CameraModel"] = None,
+    alpha: float = 0.0,
 ) -> RunResult:
     """Detect markers in every photo under ``paths`` and match them to ``control_points``.
 
@@ -214,7 +163,9 @@ def find_gcps(
     says). ``limit`` keeps the N best observations of each GCP. ``workers`` processes share the
     photos (0 or None: one per core; 1: this process). ``cache_path`` names a resume cache
     (``find_gcp.cache``); ``rebuild`` ignores what it holds. Results are in sorted path order
-    and do not depend on the order of ``paths`` or on the number of workers.
+    and do not depend on the order of ``paths`` or on the number of workers. With ``undistort``
+    (a calibrated ``CameraModel``), every pixel coordinate is given in the frame of the photos
+    that ``find-gcp undistort --alpha`` writes (``find_gcp.calibration.undistort_result``).
     """
     started = time.perf_counter()
     if isinstance(paths, (str, os.PathLike)):
@@ -225,7 +176,18 @@ def find_gcps(
         logger.warning("%s", problem)
     results, _ = _process_cached(discovery.images, config, workers=workers, cache_path=cache_path,
                                  rebuild=rebuild, progress=progress, compact=False)
+    results = undistorted(results, undistort, alpha)
     return assemble_result(results, config, control_points, discovery.problems, limit=limit, started=started)
+
+
+def undistorted(results: Sequence[ImageResult], model: Optional["CameraModel"], alpha: float) -> List[ImageResult]:
+    """``results`` in the undistorted photos' frame (unchanged when ``model`` is None); the
+    cache always holds the photos' own coordinates, so a camera change needs no new detection."""
+    if model is None:
+        return list(results)
+    from .calibration.undistort import undistort_result
+
+    return [undistort_result(r, model, alpha) for r in results]
 
 
 def _process_cached(images, config: DetectorConfig, *, workers, cache_path: Optional[PathLike], rebuild: bool,
@@ -379,6 +341,11 @@ def run(job, progress: Optional[Progress] = None, *, stdout=None) -> JobResult:
                           + (", after include/exclude" if job.include or job.exclude else "") + ")")
     results, stats = _process_cached(images, job.detector, workers=job.workers, cache_path=job.cache_path,
                                      rebuild=job.rebuild, progress=progress, compact=True)
+    if job.camera is not None and job.camera.undistort_points:
+        from .calibration.model import CameraModel
+
+        logger.info("pixel coordinates undistorted with %s (alpha %g)", job.camera.path, job.camera.alpha)
+        results = undistorted(results, CameraModel.load(job.camera.path), job.camera.alpha)
     # no timing in the RunResult: the JSON output embeds its summary, and outputs must be byte
     # identical run after run (resumed or not, any worker count); the time is in summary.json
     result = assemble_result(results, job.detector, points, input_problems, limit=job.limit)

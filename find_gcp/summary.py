@@ -51,6 +51,8 @@ def build_summary(result: RunResult, stats, job=None, written: Sequence[Optional
         "dictionary": result.dictionary,
         "detector": job.detector.to_dict() if job is not None else {},
         "opencv": cv2.__version__,
+        # the frame of every pixel coordinate written: the photos' own, or undistorted
+        "pixel_frame": _pixel_frame(job),
         "images": {
             "total": s.images_total,
             "read": s.images_read,
@@ -74,6 +76,13 @@ def build_summary(result: RunResult, stats, job=None, written: Sequence[Optional
     }
 
 
+def _pixel_frame(job) -> Dict[str, Any]:
+    camera = getattr(job, "camera", None)
+    if camera is None or not camera.undistort_points:
+        return {"undistorted": False}
+    return {"undistorted": True, "camera": camera.path, "alpha": camera.alpha}
+
+
 def write_summary(doc: Dict[str, Any], path: str) -> None:
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     with atomic_write_text(path) as out:
@@ -92,6 +101,10 @@ def format_summary(doc: Dict[str, Any], has_points: bool = True) -> List[str]:
         + f"; {doc['elapsed_s']:.1f} s"
         + (f"; {im['from_cache']} from the cache, {im['processed']} processed" if im["from_cache"] else "")
     ]
+    frame = doc.get("pixel_frame", {})
+    if frame.get("undistorted"):
+        lines.append(f"find-gcp: pixel coordinates undistorted with {frame['camera']} (alpha {frame['alpha']:g}), "
+                     "as in the photos find-gcp undistort writes")
     if has_points:
         n_gcps = len(doc["gcps"])
         total = n_gcps + len(doc["gcps_not_found"])
@@ -110,6 +123,8 @@ def format_summary(doc: Dict[str, Any], has_points: bool = True) -> List[str]:
     for p in others:
         if p["kind"] == "unexpected-size":
             lines.append(f"  check {p['source']}: {p['message']}")
+        elif p["kind"] == "camera":
+            lines.append(f"  {p['source']}: {p['message']}")
     return lines
 
 

@@ -13,16 +13,19 @@ steps on the forward model (``projectPoints``), whatever the number of coefficie
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import logging
 import os
 from pathlib import Path
-from typing import Dict, Optional, Tuple, Union
+from typing import Dict, List, Optional, Tuple, Union
 
 import cv2
 import numpy as np
 
+from ..detect import mean_side
 from ..errors import CalibrationError
+from ..types import ImageResult, MarkerDetection, Problem
 from .model import CameraModel
 
 logger = logging.getLogger(__name__)
@@ -79,6 +82,36 @@ def undistort_points(model: CameraModel, points_px, alpha: float = 0.0) -> np.nd
     xn = normalized_points(model, points_px)
     P = new_camera_matrix(model, alpha)
     return np.stack([P[0, 0] * xn[:, 0] + P[0, 1] * xn[:, 1] + P[0, 2], P[1, 1] * xn[:, 1] + P[1, 2]], axis=1)
+
+
+def undistort_result(result: ImageResult, model: CameraModel, alpha: float = 0.0) -> ImageResult:
+    """``result`` with every pixel coordinate of its markers (centre, corners, side) in the frame
+    of that photo as :class:`Undistorter` writes it with ``alpha``, the camera scaled to the
+    photo's size. A marker that lands outside that frame (``alpha`` 0 crops the curved border)
+    is left out with a problem, as are all of a photo whose aspect ratio is not the camera's."""
+    if not result.ok or not result.detections:
+        return result
+    try:
+        camera = model.scaled_to(result.width, result.height)
+    except CalibrationError as exc:
+        problem = Problem(result.path, f"{exc}; its {len(result.detections)} marker(s) are left out", "camera")
+        return dataclasses.replace(result, detections=(), problems=result.problems + (problem,))
+    detections = result.detections
+    points = [d.centre for d in detections] + [c for d in detections for c in d.corners]
+    moved = undistort_points(camera, points, alpha)
+    n = len(detections)
+    kept: List[MarkerDetection] = []
+    problems = list(result.problems)
+    for i, d in enumerate(detections):
+        col, row = (float(v) for v in moved[i])
+        corners = moved[n + 4 * i:n + 4 * i + 4]
+        if not (-0.5 <= col < result.width - 0.5 and -0.5 <= row < result.height - 0.5):
+            problems.append(Problem(result.path, f"marker {d.marker_id} at ({d.col:.1f}, {d.row:.1f}) falls outside "
+                                    f"the undistorted photo (alpha {alpha:g}); left out", "camera"))
+            continue
+        kept.append(dataclasses.replace(d, centre=(col, row), side_px=mean_side(corners),
+                                        corners=tuple((float(c), float(r)) for c, r in corners)))
+    return dataclasses.replace(result, detections=tuple(kept), problems=tuple(problems))
 
 
 class Undistorter:

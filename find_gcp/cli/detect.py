@@ -16,7 +16,7 @@ from typing import Any, Dict, Optional
 
 from .. import dictionaries
 from ..detect import DEFAULT_PRESET, OWN_SETTINGS, PRESETS, build_config, effective_parameters, opencv_name
-from ..config import CoordinatesSpec, Job, OutputSpec, load_job
+from ..config import CameraSpec, CoordinatesSpec, Job, OutputSpec, camera_spec, load_job
 from ..errors import ConfigError
 from ..formats import format_names, get_format
 from .run import add_job_flags, common_overrides, execute
@@ -93,6 +93,13 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help="geographic coordinates are in the file as lon lat (default: the CRS's order, lat lon for EPSG:4326)")
     g.add_argument("--columns", help="coordinate file column order, e.g. 'label,y,x,z' or 'label,x,y,z,marker'")
     g.add_argument("--limit", type=int, help="keep the N best observations of each GCP (default: all)")
+    g.add_argument("--camera", metavar="FILE", help="calibrated camera model (find-gcp calibrate: .yml, .json, "
+                                                    "ODM cameras.json), for --undistort-points")
+    g.add_argument("--undistort-points", action="store_true",
+                   help="write pixel coordinates in the frame of the photos 'find-gcp undistort' writes with the "
+                        "same --camera and --alpha")
+    g.add_argument("--alpha", type=float, default=None,
+                   help="with --undistort-points: 0 (default) valid pixels only, 1 every source pixel")
     g.add_argument("-l", "--list", action="store_true", help="list marker dictionaries and detector settings, and exit")
     g.add_argument("-v", "--verbose", action="count", default=0, help="more messages on stderr (-vv: debug)")
     g.add_argument("-q", "--quiet", action="store_true", help="only errors on stderr, no progress bar or summary")
@@ -180,7 +187,7 @@ def run(args: argparse.Namespace) -> int:
     coordinates = _coordinates(args)
     fmt = get_format(args.type or "plain")
     job = Job(inputs=tuple(args.names), detector=config, outputs=(OutputSpec(fmt.name, args.output),),
-              coordinates=coordinates, recursive=args.recursive is not False, limit=args.limit,
+              coordinates=coordinates, camera=_camera(args), recursive=args.recursive is not False, limit=args.limit,
               workers=args.workers if args.workers is not None else 0,
               # the cache lives beside the output file; a run to stdout has nowhere to keep one
               cache_path=cache_path_for(args.output) if args.output and not args.no_cache else None,
@@ -192,6 +199,16 @@ def cache_path_for(output: str) -> str:
     """``out/gcp_list.txt`` -> ``out/.gcp_list.txt.find-gcp-cache.jsonl`` (hidden, beside it)."""
     folder, name = os.path.split(os.path.abspath(output))
     return os.path.join(folder, f".{name}.find-gcp-cache.jsonl")
+
+
+def _camera(args: argparse.Namespace) -> Optional[CameraSpec]:
+    if args.camera is None:
+        if args.undistort_points:
+            raise ConfigError("--undistort-points needs the camera: add --camera camera.yml")
+        if args.alpha is not None:
+            logger.warning("--alpha given without --camera and --undistort-points; it has no effect")
+        return None
+    return camera_spec(args.camera, args.undistort_points, 0.0 if args.alpha is None else args.alpha, "--camera")
 
 
 def _coordinates(args: argparse.Namespace) -> Optional[CoordinatesSpec]:
@@ -210,7 +227,8 @@ def _job_from_config(args: argparse.Namespace) -> Job:
     # coordinate and parameter-file flags have a home in the job file; two sources for one
     # setting would need a rule nobody remembers
     for flag, value in (("-i", args.input), ("-s", args.separator), ("--epsg", args.epsg), ("--crs", args.crs),
-                        ("--columns", args.columns), ("--lonlat", args.lonlat or None),
+                        ("--columns", args.columns), ("--lonlat", args.lonlat or None), ("--camera", args.camera),
+                        ("--undistort-points", args.undistort_points or None), ("--alpha", args.alpha),
                         ("--aruco_params", args.aruco_params), ("--summary", args.summary)):
         if value is not None:
             raise ConfigError(f"{flag} cannot be combined with --config: set it in the job file {args.config}")

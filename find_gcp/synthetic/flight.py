@@ -266,6 +266,7 @@ def make_flight(
     forward_overlap: float = 0.75,
     side_overlap: float = 0.6,
     min_images_per_gcp: int = 3,
+    dist: Sequence[float] = (0.0, 0.0, 0.0, 0.0, 0.0),
 ) -> FlightTruth:
     """Render a small survey flight into ``out_dir`` and return its truth.
 
@@ -277,7 +278,8 @@ def make_flight(
 
     ``markers`` is a count (ids 0..n-1) or the ids; ``labels`` the GCP labels in the same
     order (default: the id). ``grey`` prints markers black on grey (white = 95), Find-GCP's
-    field set-up. Deterministic: the same arguments give byte-identical files.
+    field set-up. ``dist`` is the lens's Brown distortion (k1 k2 p1 p2 k3), the same for every
+    photo. Deterministic: the same arguments give byte-identical files.
     """
     out_dir = Path(out_dir)
     ids = list(range(markers)) if isinstance(markers, int) else [int(i) for i in markers]
@@ -299,7 +301,7 @@ def make_flight(
         cameras.append(Camera.nadir(
             width, height, focal_px, x + rng.normal(0, 0.3), y + rng.normal(0, 0.3),
             altitude_m + rng.normal(0, 0.3), yaw_deg=heading + rng.uniform(-4, 4),
-            tilt_deg=rng.uniform(0, 3), tilt_azimuth_deg=rng.uniform(0, 360)))
+            tilt_deg=rng.uniform(0, 3), tilt_azimuth_deg=rng.uniform(0, 360), dist=dist))
 
     if ground is None:
         ground = GroundTexture(seed=seed, path=PathFeature(rng.uniform(-0.3, 0.3) * fw, 0.0,
