@@ -105,3 +105,16 @@ def test_job_file_and_command_line(flight, tmp_path, capsys):
     assert json.loads((tmp_path / "summary.json").read_text())["pixel_frame"] == {"undistorted": False}
     assert main(args + ["--undistort-points"]) == 1
     assert "--undistort-points needs the camera" in capsys.readouterr().err
+
+
+def test_dry_run_says_the_pixel_frame(flight, tmp_path, capsys):
+    root, _ = flight
+    job = tmp_path / "job.toml"
+    job.write_text(f'[inputs]\npaths = ["{root / "photos"}"]\n[camera]\npath = "{root / "camera.yml"}"\n'
+                   'undistort_points = true\nalpha = 1\n[[outputs]]\nformat = "CSV"\n')
+    assert main(["run", str(job), "--dry-run"]) == 0
+    assert f"pixel coordinates undistorted with {root / 'camera.yml'} (alpha 1)" in capsys.readouterr().err
+    job.write_text(job.read_text().replace("undistort_points = true\n", ""))
+    assert main(["run", str(job), "--dry-run"]) == 0
+    err = capsys.readouterr().err
+    assert "pixel coordinates undistorted" not in err and "undistort_points is off" in err

@@ -98,6 +98,8 @@ def dry_run(job: Job, out=None) -> int:
               + (f", {len(points)} control points" if points is not None else "") + "\n")
     for o in job.outputs:
         err.write(f"  would write {o.format} to {o.path or 'stdout'}\n")
+    if job.camera is not None and job.camera.undistort_points:
+        err.write(f"  pixel coordinates undistorted with {job.camera.path} (alpha {job.camera.alpha:g})\n")
     for p in problems:
         err.write(f"  problem {p}\n")
     return 0
