@@ -488,7 +488,7 @@ def quality(margin: float, contrast: float, fit_residual: Optional[float]) -> fl
 # detection
 
 
-def _normalise_output(corners: Any, ids: Any) -> Tuple[List[np.ndarray], List[int]]:
+def normalise_output(corners: Any, ids: Any) -> Tuple[List[np.ndarray], List[int]]:
     """OpenCV 4.x gives ids (N, 1) and corners as (1, 4, 2) arrays; 5.x may give ids (N,)."""
     if ids is None:
         return [], []
@@ -511,16 +511,18 @@ class Detector:
         self.config = config if config is not None else preset_config()
         self._dictionary = dictionaries.get_dictionary(self.config.dictionary)
         self._params = to_opencv_parameters(self.config)
-        self._detector = cv2.aruco.ArucoDetector(self._dictionary, self._params)
-        self._border_bits = int(self._params.markerBorderBits)
+        #: OpenCV's detector with these settings (the first pass; ``second_look`` reuses it)
+        self.aruco = cv2.aruco.ArucoDetector(self._dictionary, self._params)
+        #: width of the marker border in cells (``markerBorderBits``)
+        self.border_bits = int(self._params.markerBorderBits)
 
     def detect(self, gray: np.ndarray, image: str = "") -> ImageResult:
         """Detect markers in an 8-bit grayscale array; ``image`` names it in results."""
         gray = np.ascontiguousarray(gray)
         if gray.ndim != 2 or gray.dtype != np.uint8:
             raise ValueError(f"expected an 8-bit grayscale image, got shape {gray.shape} dtype {gray.dtype}")
-        raw_corners, raw_ids, rejected = self._detector.detectMarkers(gray)
-        corner_list, id_list = _normalise_output(raw_corners, raw_ids)
+        raw_corners, raw_ids, rejected = self.aruco.detectMarkers(gray)
+        corner_list, id_list = normalise_output(raw_corners, raw_ids)
         found = [d for d in (self.measure(gray, quad, marker_id, image) for quad, marker_id in zip(corner_list, id_list))
                  if d is not None]
         if self.config.second_look:
@@ -532,7 +534,7 @@ class Detector:
         return ImageResult(path=image, width=width, height=height, detections=detections, problems=problems)
 
     def expected_cells(self, marker_id: int) -> np.ndarray:
-        return dictionaries.marker_cells(self.config.dictionary, marker_id, self._border_bits)
+        return dictionaries.marker_cells(self.config.dictionary, marker_id, self.border_bits)
 
     def misfit_bar(self, marker_id: int) -> Optional[float]:
         """The largest worst-cell misfit a read of ``marker_id`` may have (None: no bar)."""
@@ -549,7 +551,7 @@ class Detector:
         fit_residual = None
         if self.config.align_template or require_fit is not None:
             misfit = self.misfit_bar(marker_id)
-            alignment = align_marker(gray, quad, expected, border_bits=self._border_bits,
+            alignment = align_marker(gray, quad, expected, border_bits=self.border_bits,
                                      retry_corners=require_fit is None, misfit_bar=misfit, residual_bar=require_fit)
             quad = alignment.corners
             if alignment.refined and math.isfinite(alignment.data_residual):

@@ -43,7 +43,7 @@ import cv2
 import numpy as np
 
 from . import dictionaries
-from .detect import _normalise_output, mean_side, sample_cells_of
+from .detect import mean_side, normalise_output, sample_cells_of
 from .types import MarkerDetection
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -473,7 +473,7 @@ def upsampled_reads(gray: np.ndarray, aruco: "cv2.aruco.ArucoDetector", regions:
         mosaic[y:y + h, x:x + w] = tile
     corners, ids, _ = aruco.detectMarkers(mosaic)
     reads: List[Read] = []
-    for quad, marker_id in zip(*_normalise_output(corners, ids)):
+    for quad, marker_id in zip(*normalise_output(corners, ids)):
         for (c0, r0), x, y, w, h in placed:
             inner = quad - [x + TILE_BORDER, y + TILE_BORDER]
             size = np.array([w, h]) - 2 * TILE_BORDER
@@ -495,7 +495,7 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
     known = _Known([np.asarray(d.corners, dtype=np.float64) for d in found])
     new: List[MarkerDetection] = []
     failed: List[Tuple[int, np.ndarray]] = []  # (id, quad) of reads that did not align
-    dictionary, border_bits = detector.config.dictionary, detector._border_bits
+    dictionary, border_bits = detector.config.dictionary, detector.border_bits
 
     def accept(quad: np.ndarray, marker_id: int) -> bool:
         if _tried(marker_id, quad, failed):
@@ -530,7 +530,7 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
         for read in outline_reads:
             if read is not None and accept(*read):
                 break
-    for quad, marker_id in upsampled_reads(gray, detector._detector, regions, known.quads):
+    for quad, marker_id in upsampled_reads(gray, detector.aruco, regions, known.quads):
         if not known.near(quad):
             accept(quad, marker_id)
     if new:

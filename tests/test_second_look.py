@@ -168,7 +168,7 @@ def test_a_failed_read_is_not_aligned_again_from_nearly_the_same_quad():
 def test_upsampled_reads_map_back_to_the_photos_pixels():
     # OpenCV reads the small regions upsampled 2x in one mosaic: each read must land on its own
     # marker, in full-resolution pixel centres (a half-pixel slip would show here)
-    aruco = Detector(build_config(dictionary=99))._detector
+    aruco = Detector(build_config(dictionary=99)).aruco
     errors = []
     for seed in (10, 11, 12, 13):
         gray, view = _scene(seed, n_markers=6, side_px=(10, 14))
