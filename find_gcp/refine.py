@@ -19,9 +19,12 @@ as one more light term, since it too misfits the cells it crosses.
 
 ECC corrects light for the print as a whole, so a shadow's edge across a print pulls the
 alignment towards the edge. When the shadow's edge explains a misfit, the marker is aligned
-again with the template as that shadow shows it (on the strata bench that takes the centre
-error of such prints from 0.24 to 0.20 px RMS); what is left is still the largest centre error
-there is (``bench/detect_strata.py`` prints that stratum apart).
+again with the template as that shadow shows it; the edge is tried on reads over their bars
+and on clean reads whose whole fit misfits by more than :data:`SHADOW_TRY_RESIDUAL`. On the
+strata bench (seed 1) the centre error of such prints is 0.19 px RMS (0.21 when only reads
+over their bars were tried); what is left is still the largest centre error there is
+(``bench/detect_strata.py`` prints that stratum apart): a band of shade with two edges, or a
+grey print fading into grey soil in the shade.
 
 A stone lying on the quiet zone is not in the template and would pull the fit towards itself.
 After the first alignment the pixels of the quiet-zone strip that disagree with the template by
@@ -322,9 +325,10 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
     does not align: the result then carries OpenCV's corners with ``refined=False``.
     ``retry_corners=False`` skips the retries with one corner completed (for rough quads that
     are parallelograms already). When the worst data cell misfits by more than ``misfit_bar``,
-    or the whole fit by more than ``residual_bar``, the misfits are measured again with a
-    shadow's edge across the print, and the smaller are kept (``data_residual``, ``residual``):
-    a shadow explains a true marker's misfit.
+    or the whole fit by more than ``residual_bar`` (or, clearing both, by more than
+    :data:`SHADOW_TRY_RESIDUAL`), the misfits are measured again with a shadow's edge across the
+    print, and the smaller are kept (``data_residual``, ``residual``): a shadow explains a true
+    marker's misfit. When it does, the marker is aligned again in that shadow.
     """
     quad = np.asarray(corners, dtype=np.float64).reshape(4, 2)
     n = int(cells.shape[0])
@@ -366,9 +370,10 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
                 logger.debug("marker aligned after replacing corner %d", k - 1)
             fit = _photometric(crop, template, W, keep, data, design)
             contrast, fraction, data_fraction = (fit[0], fit[1], fit[4]) if fit is not None else (math.nan,) * 3
-            if (((misfit_bar is not None and data_fraction > misfit_bar)
+            over = ((misfit_bar is not None and data_fraction > misfit_bar)
                     or (residual_bar is not None and fraction > residual_bar))
-                    and _near_bars(data_fraction, fraction, misfit_bar, residual_bar, SHADOW_REACH)):
+            if ((over and _near_bars(data_fraction, fraction, misfit_bar, residual_bar, SHADOW_REACH))
+                    or (not over and fraction > SHADOW_TRY_RESIDUAL)):
                 shadow_cell, shadow_fraction, seen = _shadow_explained(crop, n, template, W, keep, data, design)
                 if shadow_cell < data_fraction:  # the shadow explains it
                     data_fraction, fraction = shadow_cell, min(fraction, shadow_fraction)
@@ -386,6 +391,12 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
 #: must clear: a third of the reads tried on the strata bench were further off, and none of them
 #: was brought under its bars (at 2.5 one true marker of 3320 was lost)
 SHADOW_REACH = 3.0
+#: ... and on reads that clear their bars but whose whole fit misfits by more than this fraction
+#: of the contrast: an edge across the print pulls ECC's alignment (it corrects the light for the
+#: print as a whole) even when the read is clean enough to keep. On the strata bench (3 seeds,
+#: OpenCV 5.1) centre RMS 0.086-0.090 -> 0.079-0.084 px, the same markers within one of 1960
+#: per seed, about 1 ms more per dense photo; at 0.06 no better, at 0.10 half the gain
+SHADOW_TRY_RESIDUAL = 0.08
 #: a read is aligned again in its shadow only when its misfits are within this factor of the
 #: bars it must clear: a look-alike far over them would be dropped however it aligned
 REALIGN_REACH = 1.25

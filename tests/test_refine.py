@@ -94,28 +94,62 @@ def test_wrong_id_does_not_align():
     assert not wrong.refined or wrong.residual > 2 * right.residual
 
 
-def test_a_shadow_edge_across_the_print_is_not_taken_for_a_look_alike():
+def _shadowed(k):
     from find_gcp.synthetic.effects import Shadow
 
+    shadow = Shadow(col=60.0 + 3 * k, row=60.0 - 2 * k, angle_deg=25.0 + 40 * k, darkness=0.4, softness_px=3.0)
+    view = render_marker_patch(30, (60.2, 59.7), size=(120, 120), marker_id=4 + k, dictionary="DICT_3X3_32",
+                               rotation_deg=15 * k, white=95.0, quiet_zone_cells=2.0, background="textured",
+                               effects=Effects(blur_sigma=0.7, noise_sigma=2.0, shadows=(shadow,)), seed=k)
+    return cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY), view.markers[0]
+
+
+def test_a_shadow_edge_across_the_print_is_not_taken_for_a_look_alike(monkeypatch):
+    from find_gcp import refine
+
     worst_plain, worst_shadow = [], []
-    for k in range(4):
-        shadow = Shadow(col=60.0 + 3 * k, row=60.0 - 2 * k, angle_deg=25.0 + 40 * k, darkness=0.4, softness_px=3.0)
-        view = render_marker_patch(30, (60.2, 59.7), size=(120, 120), marker_id=4 + k, dictionary="DICT_3X3_32",
-                                   rotation_deg=15 * k, white=95.0, quiet_zone_cells=2.0, background="textured",
-                                   effects=Effects(blur_sigma=0.7, noise_sigma=2.0, shadows=(shadow,)), seed=k)
-        img = cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY)
-        truth = view.markers[0]
+    for k in range(8):
+        img, truth = _shadowed(k)
         cells = marker_cells("DICT_3X3_32", truth.marker_id)
-        plain = align_marker(img, np.asarray(truth.corners), cells)
+        with monkeypatch.context() as m:
+            m.setattr(refine, "SHADOW_TRY_RESIDUAL", np.inf)
+            plain = align_marker(img, np.asarray(truth.corners), cells)  # no bar, no shadow model
         # the drone preset's bar: the step is tried on reads over it (and within SHADOW_REACH of it)
         allowed = align_marker(img, np.asarray(truth.corners), cells, misfit_bar=0.22)
-        # (the centre is not asserted: a shadow's edge pulls the alignment by up to a pixel, since
-        # ECC corrects light for the print as a whole; a known limit, see bench/detect_strata.py)
         worst_plain.append(plain.data_residual)
         worst_shadow.append(allowed.data_residual)
     # a linear light model leaves the step's misfit in the cells it crosses; the step model takes it
     assert max(worst_shadow) < 0.22 < max(worst_plain)
     assert all(s <= p for s, p in zip(worst_shadow, worst_plain))
+
+
+def test_a_shadow_edge_is_tried_on_clean_reads_too(monkeypatch):
+    from find_gcp import refine
+
+    def error(a, truth):
+        return float(np.hypot(*np.subtract(quad_centre(a.corners), truth.centre)))
+
+    before, after, clean = [], [], []
+    for k in range(8):
+        img, truth = _shadowed(k)
+        cells = marker_cells("DICT_3X3_32", truth.marker_id)
+        with monkeypatch.context() as m:
+            m.setattr(refine, "SHADOW_TRY_RESIDUAL", np.inf)  # only reads over their bar are tried
+            old = align_marker(img, np.asarray(truth.corners), cells, misfit_bar=0.22)
+        new = align_marker(img, np.asarray(truth.corners), cells, misfit_bar=0.22)
+        before.append(error(old, truth))
+        after.append(error(new, truth))
+        if old.data_residual <= 0.22 and old.residual > refine.SHADOW_TRY_RESIDUAL:
+            clean.append(k)  # a read clean enough to keep whose fit the edge still bends
+        assert after[-1] <= before[-1] + 0.02
+    assert len(clean) >= 2
+
+    def rms(errors, ks):
+        return np.sqrt(np.mean(np.square([errors[k] for k in ks])))
+
+    # on those reads the centre moves closer to the truth (0.17 -> 0.10 px RMS on OpenCV 5.1)
+    assert rms(after, clean) < 0.8 * rms(before, clean)
+    assert rms(after, range(8)) < rms(before, range(8))
 
 
 def test_the_fit_changes_smoothly_with_the_markers_size():
