@@ -76,11 +76,10 @@ PathLike = Union[str, "os.PathLike[str]"]
 
 #: what the command line may override, each replacing the job file's value when not None:
 #: inputs (paths), recursive, preset, dictionary, detector ({OpenCV name: value}), limit,
-#: workers, no_cache, rebuild, strict, outputs (OutputSpecs)
+#: workers, no_cache, rebuild, strict, outputs (OutputSpecs). [coordinates] and [camera] have
+#: none: find-gcp detect refuses their flags with --config.
 OVERRIDES = ("inputs", "recursive", "preset", "dictionary", "detector", "limit", "workers", "no_cache",
              "rebuild", "strict", "outputs")
-#: (the job file's [camera] and [coordinates] have no command-line overrides: find-gcp detect
-#: refuses their flags with --config)
 
 #: file names written into ``output_dir`` next to the outputs
 SUMMARY_NAME = "summary.json"

@@ -93,7 +93,7 @@ def undistort_photos(model: CameraModel, names: Sequence[Union[str, "os.PathLike
     if not pairs:
         where = ", ".join(os.fspath(n) for n in names)
         raise ConfigError(f"no photos found in {where} (looked for .jpg .jpeg .png .tif .tiff)")
-    Undistorter(model, alpha)  # checks alpha here, not in every worker
+    undistorter = Undistorter(model, alpha)  # checks alpha here, before any worker starts
     for folder in sorted({os.path.dirname(dst) for _, dst in pairs}):
         os.makedirs(folder, exist_ok=True)
     outcome: Dict[str, Union[CameraModel, Problem]] = {}
@@ -105,7 +105,6 @@ def undistort_photos(model: CameraModel, names: Sequence[Union[str, "os.PathLike
 
     n = min(worker_count(workers), len(pairs))
     if n <= 1:
-        undistorter = Undistorter(model, alpha)
         for pair in pairs:
             done(_undistort_one(undistorter, pair), (pair,))
     else:

@@ -37,6 +37,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     from .progress import wanted
 
+    if args.workers < 0:
+        raise ConfigError(f"-j/--workers must be 0 (one per core) or more, got {args.workers}")
     model = CameraModel.load(args.camera)
     bar = None
     if wanted(args.quiet):
@@ -49,8 +51,6 @@ def run(args: argparse.Namespace) -> int:
         bar.update(done - bar.n)
 
     try:
-        if args.workers < 0:
-            raise ConfigError(f"-j/--workers must be 0 (one per core) or more, got {args.workers}")
         outcome = undistort_photos(model, args.names, args.output, alpha=args.alpha, recursive=args.recursive,
                                    workers=args.workers, progress=progress if bar is not None else None)
     finally:
