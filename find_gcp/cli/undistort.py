@@ -35,27 +35,14 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .progress import wanted
+    from .progress import count_bar, wanted
 
     if args.workers < 0:
         raise ConfigError(f"-j/--workers must be 0 (one per core) or more, got {args.workers}")
     model = CameraModel.load(args.camera)
-    bar = None
-    if wanted(args.quiet):
-        from tqdm import tqdm
-
-        bar = tqdm(total=0, unit="img", file=sys.stderr, dynamic_ncols=True, leave=False)
-
-    def progress(done: int, total: int) -> None:
-        bar.total = total
-        bar.update(done - bar.n)
-
-    try:
+    with count_bar(wanted(args.quiet)) as progress:
         outcome = undistort_photos(model, args.names, args.output, alpha=args.alpha, recursive=args.recursive,
-                                   workers=args.workers, progress=progress if bar is not None else None)
-    finally:
-        if bar is not None:
-            bar.close()
+                                   workers=args.workers, progress=progress)
     total = len(outcome.written) + sum(p.kind == "unreadable" for p in outcome.problems)
     if not args.quiet:
         print(f"undistorted {len(outcome.written)} of {total} photos into {args.output} (alpha {args.alpha:g}); "
