@@ -19,7 +19,9 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
    values, the border must be dark (one cell may read light: glare) and the inner bits must
    equal one id exactly, in one of its four turns -- no error correction, since in the 3x3 set
    one misread cell is another id. A
-   quad whose outer ring reads light is read again shrunk towards its centre (:data:`SHRINK`);
+   quad whose outer ring reads light is read again shrunk towards its centre (:data:`SHRINK`),
+   any other small quad that does not read is read again grown (:data:`GROW`): glare from a burnt
+   print's white cells lightens its black border, so the dark square OpenCV outlines shrinks;
 2. dark blobs that hold light holes (a marker's white cells) are found in one more threshold
    of the photo (:func:`marker_blobs`), whatever their outline; their outlines' long straight
    runs give candidate quads (:func:`outline_quads`), which are read the same way;
@@ -88,6 +90,16 @@ def _marker_size(dictionary: str) -> int:
 #: the marker with (part of) its quiet zone, merged with light ground -- a grey print's 2-cell
 #: quiet zone makes a 3x3 marker's quad up to 1.8x too large
 SHRINK = (0.86, 0.80, 0.74, 0.68, 0.62, 0.56)
+#: scales tried when a quad whose outer ring reads dark does not read: the quad is then inside the
+#: marker, by about a cell on 9-14 px markers, when glare from a burnt print's white cells has
+#: lightened the black border, or blur or a stone on the quiet zone has moved the threshold's
+#: contour inwards. On the strata bench (3 seeds, OpenCV 5.1) 15-17 more markers per 1960, 4-5
+#: of them strongly burnt white, none lost, one more false read (an id outside the survey set)
+GROW = (1.08, 1.16, 1.24)
+#: ... on quads smaller than this (side, pixels): glare and blur reach a pixel or two, which on
+#: larger markers leaves the middle of every cell where it was (on the bench 2 of the 154 grown
+#: reads of larger quads aligned, and each failed one costs an alignment)
+GROW_MAX_SIDE_PX = 24.0
 
 
 Read = Tuple[np.ndarray, int]
@@ -98,7 +110,8 @@ def read_quad(gray: np.ndarray, quad: np.ndarray, dictionary: str, border_bits: 
 
     The quad's corners may be in any cyclic order (OpenCV's rejected candidates are); the
     returned corners start at the marker's top-left. A quad whose outer ring reads light is
-    read again shrunk towards its centre (:data:`SHRINK`).
+    read again shrunk towards its centre (:data:`SHRINK`), a small one that does not read
+    otherwise is read again grown (:data:`GROW`).
     """
     return read_quads(gray, [quad], dictionary, border_bits)[0]
 
@@ -113,19 +126,28 @@ def read_quads(gray: np.ndarray, quads: Sequence[np.ndarray], dictionary: str, b
     q[mirrored] = q[mirrored][:, [0, 3, 2, 1]]
     n = _marker_size(dictionary) + 2 * border_bits
     reads, ring_light, _ = _read_cells(gray, q, dictionary, n, border_bits)
-    again = [i for i in range(len(q)) if reads[i] is None and ring_light[i]]
-    if again:
-        # Several scales may read; the one whose cells sit furthest from the threshold fits best.
-        centres = q[again].mean(axis=1, keepdims=True)
-        shrunk = np.concatenate([centres + scale * (q[again] - centres) for scale in SHRINK])
-        s_reads, _, s_margins = _read_cells(gray, shrunk, dictionary, n, border_bits)
-        for j, i in enumerate(again):
-            best_margin = 0.0
-            for k in range(len(SHRINK)):
-                read, margin = s_reads[k * len(again) + j], s_margins[k * len(again) + j]
-                if read is not None and margin > best_margin:
-                    reads[i], best_margin = read, margin
+    unread = [i for i in range(len(q)) if reads[i] is None]
+    _read_scaled(gray, q, [i for i in unread if ring_light[i]], SHRINK, dictionary, n, border_bits, reads)
+    small = np.linalg.norm(q - np.roll(q, -1, axis=1), axis=2).mean(axis=1) < GROW_MAX_SIDE_PX
+    _read_scaled(gray, q, [i for i in unread if not ring_light[i] and small[i]], GROW, dictionary, n, border_bits, reads)
     return reads
+
+
+def _read_scaled(gray: np.ndarray, q: np.ndarray, which: Sequence[int], scales: Sequence[float], dictionary: str,
+                 n: int, border_bits: int, reads: List[Optional[Read]]) -> None:
+    """Read the quads ``q[which]`` again scaled about their centres by each of ``scales``, into
+    ``reads``: several scales may read; the one whose cells sit furthest from the threshold fits best."""
+    if not which or not scales:
+        return
+    centres = q[which].mean(axis=1, keepdims=True)
+    scaled = np.concatenate([centres + scale * (q[which] - centres) for scale in scales])
+    s_reads, _, s_margins = _read_cells(gray, scaled, dictionary, n, border_bits)
+    for j, i in enumerate(which):
+        best_margin = 0.0
+        for k in range(len(scales)):
+            read, margin = s_reads[k * len(which) + j], s_margins[k * len(which) + j]
+            if read is not None and margin > best_margin:
+                reads[i], best_margin = read, margin
 
 
 def _read_cells(gray: np.ndarray, quads: np.ndarray, dictionary: str, n: int,

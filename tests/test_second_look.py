@@ -47,17 +47,49 @@ def test_a_quad_grown_into_the_quiet_zone_is_read_shrunk():
     assert np.max(np.linalg.norm(read[0] - truth, axis=1)) < 2.0
 
 
+def test_a_quad_shrunk_by_glare_is_read_grown(monkeypatch):
+    # glare from a burnt print's white cells lightens its black border: the dark square OpenCV
+    # outlines on a 10 px marker is about a cell smaller than the print's
+    def reads():
+        right = wrong = 0
+        for marker_id in range(16):
+            for rotation in (10, 55, 100):
+                view = render_marker_patch(10.5, (40.3, 39.6), size=(80, 80), marker_id=marker_id,
+                                           dictionary="DICT_3X3_32", rotation_deg=rotation,
+                                           effects=Effects(sun_burn=0.8, blur_sigma=0.7, noise_sigma=2))
+                gray = cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY)
+                truth = np.asarray(view.markers[0].corners)
+                centre = truth.mean(axis=0)
+                read = read_quad(gray, centre + 0.8 * (truth - centre), "DICT_3X3_32", 1)
+                right += read is not None and read[1] == marker_id
+                wrong += read is not None and read[1] != marker_id
+        return right, wrong
+
+    grown = reads()
+    monkeypatch.setattr(second_look, "GROW", ())
+    plain = reads()
+    assert grown[1] == 0 and plain[1] == 0
+    assert grown[0] >= 38 and grown[0] >= plain[0] + 10, (grown, plain)  # of 48
+
+
 def test_noise_quads_are_not_read():
-    rng = np.random.default_rng(5)
-    gray = rng.integers(0, 256, (100, 100)).astype(np.uint8)
-    gray = cv2.GaussianBlur(gray, (0, 0), 1.2)
-    hits = 0
-    for k in range(200):
-        c = rng.uniform(25, 75, 2)
-        s = rng.uniform(8, 30)
-        quad = c + s / 2 * np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]])
-        hits += read_quad(gray, quad, "DICT_3X3_32", 1) is not None
-    assert hits <= 2  # every one of them would still have to pass alignment and the margin bar
+    # a few noise quads read (each is read at up to 4 scales, see GROW), none of them aligns
+    drone = Detector(build_config(dictionary=99))
+    hits = kept = 0
+    for seed in (5, 6):
+        rng = np.random.default_rng(seed)
+        gray = rng.integers(0, 256, (100, 100)).astype(np.uint8)
+        gray = cv2.GaussianBlur(gray, (0, 0), 1.2)
+        for k in range(200):
+            c = rng.uniform(25, 75, 2)
+            s = rng.uniform(8, 30)
+            quad = c + s / 2 * np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]])
+            read = read_quad(gray, quad, "DICT_3X3_32", 1)
+            if read is not None:
+                hits += 1
+                kept += drone.measure(gray, read[0], read[1], require_fit=second_look.MAX_FIT_RESIDUAL) is not None
+    assert hits <= 8  # of 400
+    assert kept == 0
 
 
 @pytest.fixture(scope="module")
