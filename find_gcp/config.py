@@ -34,6 +34,7 @@ Layout (every table and key optional unless marked; see ``sample_configs/`` for 
     [run]
     output_dir = "out"                   # summary.json and the resume cache go here
     limit = 5                            # keep the N best observations of each GCP
+    position_check = true                # leave out reads the photo's GPS position rules out
     workers = 0                          # worker processes; 0 = every core
     cache = true                         # resume from the per-image cache
     strict = false                       # any problem -> exit code 1
@@ -76,10 +77,10 @@ PathLike = Union[str, "os.PathLike[str]"]
 
 #: what the command line may override, each replacing the job file's value when not None:
 #: inputs (paths), recursive, preset, dictionary, detector ({OpenCV name: value}), limit,
-#: workers, no_cache, rebuild, strict, outputs (OutputSpecs). [coordinates] and [camera] have
-#: none: find-gcp detect refuses their flags with --config.
+#: workers, no_cache, rebuild, strict, no_position_check, outputs (OutputSpecs). [coordinates]
+#: and [camera] have none: find-gcp detect refuses their flags with --config.
 OVERRIDES = ("inputs", "recursive", "preset", "dictionary", "detector", "limit", "workers", "no_cache",
-             "rebuild", "strict", "outputs")
+             "rebuild", "strict", "no_position_check", "outputs")
 
 #: file names written into ``output_dir`` next to the outputs
 SUMMARY_NAME = "summary.json"
@@ -134,6 +135,8 @@ class Job:
     include: Tuple[str, ...] = ()
     exclude: Tuple[str, ...] = ()
     limit: Optional[int] = None
+    #: leave out observations that the photo's GPS position rules out (``find_gcp.positions``)
+    position_check: bool = True
     #: worker processes; 0 means one per core
     workers: int = 0
     #: the resume cache file; None: no cache
@@ -185,6 +188,7 @@ _SCHEMA: Dict[str, Dict[str, Tuple[tuple, str]]] = {
         "workers": ((int,), "a whole number of worker processes (0 = every core)"),
         "cache": ((bool,), "true or false"),
         "strict": ((bool,), "true or false"),
+        "position_check": ((bool,), "true or false"),
     },
 }
 
@@ -343,6 +347,7 @@ def job_from_dict(data: Mapping[str, Any], *, source: str = "<job>", base: PathL
     use_cache = run_t.get("cache", True) and not overrides.pop("no_cache", False)
     rebuild = bool(overrides.pop("rebuild", False))
     strict = bool(overrides.pop("strict", False)) or run_t.get("strict", False)
+    position_check = run_t.get("position_check", True) and not overrides.pop("no_position_check", False)
 
     # [[outputs]]
     raw_outputs = data.get("outputs")
@@ -362,7 +367,7 @@ def job_from_dict(data: Mapping[str, Any], *, source: str = "<job>", base: PathL
         raise ConfigError(f"internal: unknown job overrides {sorted(unknown)}")
     job = Job(inputs=inputs, detector=config, outputs=outputs, coordinates=coordinates, camera=camera,
               recursive=recursive,
-              include=include, exclude=exclude, limit=limit, workers=workers,
+              include=include, exclude=exclude, limit=limit, position_check=position_check, workers=workers,
               cache_path=os.path.join(output_dir, CACHE_NAME) if use_cache else None, rebuild=rebuild,
               strict=strict, summary_path=os.path.join(output_dir, SUMMARY_NAME), source=source)
     validate_outputs(job)

@@ -13,6 +13,7 @@ from collections import defaultdict
 from dataclasses import dataclass
 from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
+from .positions import LatLon, check_positions
 from .types import ControlPointSet, GcpMeasurement, ImageResult, MarkerDetection, Problem, image_name
 
 logger = logging.getLogger(__name__)
@@ -47,12 +48,15 @@ def _reverse_str(s: str) -> str:
 
 
 def assemble(
-    images: Sequence[ImageResult], control_points: Optional[ControlPointSet], *, limit: Optional[int] = None
+    images: Sequence[ImageResult], control_points: Optional[ControlPointSet], *, limit: Optional[int] = None,
+    positions: Optional[Mapping[str, Optional[LatLon]]] = None,
 ) -> Assembly:
     """Match every detection to its control point; keep at most ``limit`` best images per GCP.
 
     ``limit`` keeps the N best observations of each GCP by (score, marker size) — unlike
     Find-GCP's ``--limit``, which drops every observation of a GCP seen more than N times.
+    With ``positions`` (image path -> its GPS ``(lat, lon)`` or None), observations no photo
+    there could have made are left out first and reported (``find_gcp.positions``).
     """
     if limit is not None and limit < 1:
         raise ValueError(f"limit must be at least 1, got {limit}")
@@ -72,7 +76,14 @@ def assemble(
     measurements: List[GcpMeasurement] = []
     gcp_images: Dict[str, Tuple[str, ...]] = {}
     problems: List[Problem] = []
+    if positions is not None and control_points is not None:
+        check = check_positions(per_point, points, control_points.crs, positions, control_points.source)
+        for label, far in check.far.items():
+            per_point[label] = [d for d in per_point[label] if d.image not in far]
+        problems.extend(check.problems)
     for label in sorted(per_point, key=natural_key):
+        if not per_point[label]:
+            continue
         observations = sorted(per_point[label], key=observation_rank, reverse=True)
         if limit is not None and len(observations) > limit:
             logger.info("GCP %s: keeping the %d best of %d observations", label, limit, len(observations))

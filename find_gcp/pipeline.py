@@ -32,6 +32,7 @@ from .detect import Detector, DetectorConfig, preset_config
 from .errors import ConfigError, ImageReadError
 from .images import discover_images, file_identity, read_gray, read_problem
 from .measurements import assemble
+from .positions import photo_positions
 from .types import ControlPointSet, ImageResult, Problem, RunResult, RunSummary
 from .workers import quiet_worker, run_in_pool, worker_count
 
@@ -156,6 +157,7 @@ def find_gcps(
     rebuild: bool = False,
     undistort: Optional["CameraModel"] = None,
     alpha: float = 0.0,
+    check_positions: bool = True,
 ) -> RunResult:
     """Detect markers in every photo under ``paths`` and match them to ``control_points``.
 
@@ -166,6 +168,8 @@ def find_gcps(
     and do not depend on the order of ``paths`` or on the number of workers. With ``undistort``
     (a calibrated ``CameraModel``), every pixel coordinate is given in the frame of the photos
     that ``find-gcp undistort --alpha`` writes (``find_gcp.calibration.undistort_result``).
+    ``check_positions`` leaves out observations that the photo's GPS position rules out
+    (``find_gcp.positions``).
     """
     started = time.perf_counter()
     if isinstance(paths, (str, os.PathLike)):
@@ -177,7 +181,8 @@ def find_gcps(
     results, _ = _process_cached(discovery.images, config, workers=workers, cache_path=cache_path,
                                  rebuild=rebuild, progress=progress, compact=False)
     results = undistorted(results, undistort, alpha)
-    return assemble_result(results, config, control_points, discovery.problems, limit=limit, started=started)
+    return assemble_result(results, config, control_points, discovery.problems, limit=limit, started=started,
+                           check_positions=check_positions)
 
 
 def undistorted(results: Sequence[ImageResult], model: Optional["CameraModel"], alpha: float) -> List[ImageResult]:
@@ -236,10 +241,17 @@ def assemble_result(
     *,
     limit: Optional[int] = None,
     started: Optional[float] = None,
+    check_positions: bool = True,
 ) -> RunResult:
-    """Per-image results -> the run's measurements, problems and summary."""
+    """Per-image results -> the run's measurements, problems and summary. With
+    ``check_positions``, observations that the photo's GPS position rules out are left out
+    (``find_gcp.positions``; only when the coordinates' CRS is known)."""
     results = sorted(results, key=lambda r: r.path)
-    assembly = assemble(results, control_points, limit=limit)
+    positions = None
+    if check_positions and control_points is not None and control_points.crs is not None:
+        ids = control_points.by_marker_id()
+        positions = photo_positions([r.path for r in results if any(d.marker_id in ids for d in r.detections)])
+    assembly = assemble(results, control_points, limit=limit, positions=positions)
     problems: List[Problem] = list(input_problems)
     for r in results:
         problems.extend(r.problems)
@@ -348,7 +360,8 @@ def run(job, progress: Optional[Progress] = None, *, stdout=None) -> JobResult:
         results = undistorted(results, CameraModel.load(job.camera.path), job.camera.alpha)
     # no timing in the RunResult: the JSON output embeds its summary, and outputs must be byte
     # identical run after run (resumed or not, any worker count); the time is in summary.json
-    result = assemble_result(results, job.detector, points, input_problems, limit=job.limit)
+    result = assemble_result(results, job.detector, points, input_problems, limit=job.limit,
+                             check_positions=job.position_check)
     written = []
     needs_points = False
     for out in job.outputs:

@@ -191,7 +191,8 @@ def run(args: argparse.Namespace) -> int:
               workers=args.workers if args.workers is not None else 0,
               # the cache lives beside the output file; a run to stdout has nowhere to keep one
               cache_path=cache_path_for(args.output) if args.output and not args.no_cache else None,
-              rebuild=args.rebuild, strict=args.strict, summary_path=args.summary)
+              rebuild=args.rebuild, strict=args.strict, position_check=not args.no_position_check,
+              summary_path=args.summary)
     return execute(job, quiet=args.quiet)
 
 

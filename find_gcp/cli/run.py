@@ -22,11 +22,13 @@ logger = logging.getLogger("find_gcp.cli")
 
 
 def add_job_flags(g: argparse._ArgumentGroup) -> None:
-    """Flags shared by ``run`` and ``detect``: parallelism and the resume cache."""
+    """Flags shared by ``run`` and ``detect``: parallelism, the resume cache, the position check."""
     g.add_argument("-j", "--workers", type=int, default=None, metavar="N",
                    help="worker processes (default: the job file's, else one per core; 1: no pool)")
     g.add_argument("--no-cache", action="store_true", help="do not read or write the resume cache")
     g.add_argument("--rebuild", action="store_true", help="ignore the resume cache and process every photo again")
+    g.add_argument("--no-position-check", action="store_true",
+                   help="write GCP observations even where the photo's GPS position says it cannot show the GCP")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -60,7 +62,7 @@ def common_overrides(args: argparse.Namespace) -> Dict[str, Any]:
 
     return {"preset": args.preset, "dictionary": args.dict, "detector": detector_overrides(args),
             "limit": args.limit, "workers": args.workers, "no_cache": args.no_cache, "rebuild": args.rebuild,
-            "strict": args.strict}
+            "strict": args.strict, "no_position_check": args.no_position_check}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -100,6 +102,9 @@ def dry_run(job: Job, out=None) -> int:
         err.write(f"  would write {o.format} to {o.path or 'stdout'}\n")
     if job.camera is not None and job.camera.undistort_points:
         err.write(f"  pixel coordinates undistorted with {job.camera.path} (alpha {job.camera.alpha:g})\n")
+    if points is not None and points.crs is not None:
+        err.write("  GCP reads checked against the photos' GPS positions\n" if job.position_check else
+                  "  GCP reads not checked against the photos' GPS positions (position_check is off)\n")
     for p in problems:
         err.write(f"  problem {p}\n")
     return 0

@@ -1,0 +1,181 @@
+"""Where each photo was taken (its EXIF GPS), and the GCP observations no photo there could make.
+
+A marker read as a survey id where that GCP is not (a look-alike on the ground, a misread cell
+of the 3x3 set, whose ids are one cell apart) would pull the reconstruction towards the wrong
+surveyed point: worse than a marker missed. Detection alone cannot always tell: a dark square
+with one light spot at 10 px is a spot-like id to any reader. The photo's own position can.
+A drone camera sees the ground around the point below it, out to about its height times the
+half-diagonal of its field of view (further when the photo is oblique), and its GPS is a few
+metres off. The photos that truly show a GCP therefore lie within the same reach of it as every
+other GCP's photos lie of theirs, while a false read lies wherever the look-alike was.
+
+So, when the coordinates' CRS is known and the photos carry GPS, every observation's distance
+from its point's surveyed position is measured (on the WGS 84 ellipsoid), and an observation
+further than :data:`FAR_FACTOR` times the run's median distance, and at least
+:data:`FAR_MIN_M`, is left out of the GCP files and reported. The reach comes from the run
+itself, so it suits a 30 m flight and a 120 m one alike, and needs neither the flight's height
+(EXIF altitudes are above sea level or above the take-off point, depending on the drone) nor the
+lens. With fewer than :data:`MIN_OBSERVATIONS` positioned observations there is no reach to
+trust and nothing is checked. When every observation of one GCP is far, its photos agree with
+each other and it is the point's coordinates that look wrong (a typo, another CRS): the problem
+then names the coordinate file's line.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import Dict, Mapping, Optional, Sequence, Set, Tuple
+
+import numpy as np
+
+from .types import ControlPoint, MarkerDetection, Problem, image_name
+
+logger = logging.getLogger(__name__)
+
+#: (latitude, longitude), degrees, WGS 84
+LatLon = Tuple[float, float]
+
+#: an observation further from its point than this many times the run's median distance is far
+#: (in a nadir flight a photo that shows a GCP lies within about 2x the median of it: its
+#: footprint's corner is at 1.8x for a 4:3 frame; oblique photos reach further)
+FAR_FACTOR = 5.0
+#: ... and further than this (metres): GPS error and small runs never make a reach this short
+FAR_MIN_M = 100.0
+#: positioned observations a run needs before its median distance is trusted
+MIN_OBSERVATIONS = 8
+
+_GPS_IFD = 0x8825
+
+
+def photo_position(path: str) -> Optional[LatLon]:
+    """The photo's EXIF GPS latitude and longitude, or None when it has none (or a broken or
+    null one: 0, 0 is what some cameras write before a fix). Reads the header only."""
+    from PIL import Image
+
+    try:
+        with Image.open(path) as im:
+            gps = im.getexif().get_ifd(_GPS_IFD)
+        lat = _degrees(gps.get(2), gps.get(1), "NS")
+        lon = _degrees(gps.get(4), gps.get(3), "EW")
+    except (OSError, ValueError, TypeError, ZeroDivisionError, SyntaxError) as exc:
+        logger.debug("%s: no usable GPS position (%s)", path, exc)
+        return None
+    if lat is None or lon is None or (lat == 0.0 and lon == 0.0) or abs(lat) > 90 or abs(lon) > 180:
+        return None
+    return lat, lon
+
+
+def _degrees(dms, ref, hemispheres: str) -> Optional[float]:
+    """Degrees from EXIF's (degrees, minutes, seconds) rationals and its N/S or E/W reference."""
+    if dms is None or ref is None:
+        return None
+    values = [float(v) for v in (dms if isinstance(dms, (tuple, list)) else (dms,))]
+    if not values or len(values) > 3 or not all(math.isfinite(v) for v in values):
+        return None
+    degrees = sum(v / 60.0 ** i for i, v in enumerate(values))
+    ref = ref.decode("ascii", "replace") if isinstance(ref, bytes) else str(ref)
+    ref = ref.strip("\x00 ").upper()
+    if ref not in hemispheres:
+        return None
+    return -degrees if ref == hemispheres[1] else degrees
+
+
+@dataclass(frozen=True)
+class PositionCheck:
+    """The observations left out, and why."""
+
+    #: GCP label -> image paths whose observation of it is far
+    far: Mapping[str, Set[str]] = field(default_factory=dict)
+    problems: Tuple[Problem, ...] = ()
+    #: the distance beyond which an observation was far, metres (None: nothing was checked)
+    reach_m: Optional[float] = None
+
+
+def check_positions(per_point: Mapping[str, Sequence[MarkerDetection]], points: Mapping[str, ControlPoint],
+                    crs, positions: Mapping[str, Optional[LatLon]], source: str = "coordinates") -> PositionCheck:
+    """Which observations (``per_point``: GCP label -> detections) no photo at its GPS position
+    could have made; see the module text. ``points`` are the GCPs by label, in ``crs`` (a
+    ``pyproj.CRS``; None: nothing is checked), ``positions`` the photos' :func:`photo_position`.
+    """
+    if crs is None:
+        return PositionCheck()
+    at = _points_latlon(points, crs)
+    pairs = [(label, d.image) for label, obs in per_point.items() if label in at
+             for d in obs if positions.get(d.image) is not None]
+    if len(pairs) < MIN_OBSERVATIONS:
+        if pairs:
+            logger.info("photo positions not checked: %d observations with a GPS position, fewer than %d",
+                        len(pairs), MIN_OBSERVATIONS)
+        return PositionCheck()
+    from pyproj import Geod
+
+    lat1 = np.array([at[label][0] for label, _ in pairs])
+    lon1 = np.array([at[label][1] for label, _ in pairs])
+    lat2 = np.array([positions[image][0] for _, image in pairs])  # type: ignore[index]
+    lon2 = np.array([positions[image][1] for _, image in pairs])  # type: ignore[index]
+    _, _, distance = Geod(ellps="WGS84").inv(lon1, lat1, lon2, lat2)
+    distance = np.abs(np.asarray(distance, dtype=np.float64))
+    median = float(np.median(distance))
+    reach = max(FAR_FACTOR * median, FAR_MIN_M)
+    far: Dict[str, Set[str]] = {}
+    problems = []
+    by_label: Dict[str, list] = {}
+    for (label, image), d in zip(pairs, distance.tolist()):
+        by_label.setdefault(label, []).append((image, d))
+    for label in by_label:
+        seen = by_label[label]
+        out = [(image, d) for image, d in seen if d > reach]
+        if not out:
+            continue
+        far[label] = {image for image, _ in out}
+        point = points[label]
+        if len(out) == len(seen) and len(seen) > 1:
+            typical = float(np.median([d for _, d in out]))
+            problems.append(Problem(
+                point.source or source,
+                f"GCP {label}: all {len(seen)} photos that show its marker were taken about {typical:.0f} m from its "
+                f"surveyed position, beyond the {reach:.0f} m this run's photos can see (they are a median "
+                f"{median:.0f} m from the GCPs they show): its coordinates look wrong (a typo, another CRS?); "
+                "not written to GCP files",
+                "far-from-point"))
+            continue
+        for image, d in sorted(out):
+            problems.append(Problem(
+                image,
+                f"marker {point.marker_id} read as GCP {label}, but the photo was taken {d:.0f} m from that GCP's "
+                f"surveyed position, beyond the {reach:.0f} m this run's photos can see (they are a median "
+                f"{median:.0f} m from the GCPs they show): a false read (a look-alike, a misread cell) or a wrong "
+                "GPS position; not written to GCP files",
+                "far-from-point"))
+    for p in problems:
+        logger.warning("%s", p)
+    logger.info("photo positions checked: %d observations, reach %.0f m, %d far", len(pairs), reach,
+                sum(len(v) for v in far.values()))
+    return PositionCheck(far=far, problems=tuple(problems), reach_m=reach)
+
+
+def _points_latlon(points: Mapping[str, ControlPoint], crs) -> Dict[str, LatLon]:
+    """Each point's (lat, lon), from its x, y in ``crs``; points that do not transform are left out."""
+    from pyproj import Transformer
+    from pyproj.exceptions import ProjError
+
+    try:
+        to_wgs84 = Transformer.from_crs(crs, "EPSG:4326", always_xy=True)
+    except ProjError as exc:
+        logger.info("photo positions not checked: the coordinates' CRS does not transform to WGS 84 (%s)", exc)
+        return {}
+    labels = list(points)
+    lon, lat = to_wgs84.transform([points[k].x for k in labels], [points[k].y for k in labels], errcheck=False)
+    return {k: (float(a), float(o)) for k, a, o in zip(labels, lat, lon) if math.isfinite(a) and math.isfinite(o)}
+
+
+def photo_positions(paths: Sequence[str]) -> Dict[str, Optional[LatLon]]:
+    """:func:`photo_position` of each path."""
+    out = {p: photo_position(p) for p in paths}
+    missing = [image_name(p) for p, v in out.items() if v is None]
+    if missing:
+        logger.info("%d of %d photos with GCP observations have no GPS position (%s%s)", len(missing), len(out),
+                    ", ".join(missing[:3]), " ..." if len(missing) > 3 else "")
+    return out

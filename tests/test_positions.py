@@ -1,0 +1,209 @@
+"""The photo-position check: a GCP observation the photo's GPS rules out is left out and reported."""
+
+import shutil
+import textwrap
+
+import pytest
+from PIL import Image
+from pyproj import Transformer
+
+from find_gcp.cli import main
+from find_gcp.coordinates import read_control_points
+from find_gcp.detect import preset_config
+from find_gcp.pipeline import find_gcps
+from find_gcp.positions import FAR_MIN_M, photo_position
+from find_gcp.synthetic.flight import make_flight
+
+EPSG = 32634
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory):
+    root = tmp_path_factory.mktemp("positions")
+    truth = make_flight(root / "photos", dictionary="DICT_4X4_100", markers=[3, 7, 11, 12], n_images=6,
+                        width=800, height=600, seed=5, coordinates_path=root / "gcp.txt", epsg=EPSG)
+    return root, truth
+
+
+def _moved(src, dst, east_m):
+    """A copy of photo ``src`` whose EXIF GPS says it was taken ``east_m`` further east."""
+    to_utm = Transformer.from_crs("EPSG:4326", f"EPSG:{EPSG}", always_xy=True)
+    to_ll = Transformer.from_crs(f"EPSG:{EPSG}", "EPSG:4326", always_xy=True)
+    lat, lon = photo_position(str(src))
+    e, n = to_utm.transform(lon, lat)
+    lon2, lat2 = to_ll.transform(e + east_m, n)
+    with Image.open(src) as im:
+        exif = im.getexif()
+        gps = exif.get_ifd(0x8825)
+        for tag, v in ((2, lat2), (4, lon2)):
+            d = int(v)
+            m = int((v - d) * 60)
+            s = ((v - d) * 60 - m) * 60
+            gps[tag] = (d, m, round(s, 4))
+        im.save(dst, "JPEG", quality=95, exif=exif.tobytes())
+
+
+def _with_moved_photo(flight, tmp_path, east_m=2000.0):
+    """A copy of the flight in which one photo's GPS says it was taken ``east_m`` further east:
+    (photos folder, that photo's name)."""
+    root, truth = flight
+    photos = tmp_path / "photos"
+    shutil.copytree(root / "photos", photos)
+    name = truth.images[2].name
+    _moved(root / "photos" / name, photos / name, east_m)
+    return photos, name
+
+
+def _points(root):
+    return read_control_points(root / "gcp.txt", crs=f"EPSG:{EPSG}")
+
+
+def _observed(result):
+    return {(m.point.label, m.image.rsplit("/", 1)[-1]) for m in result.measurements}
+
+
+def test_photo_position_is_the_exif_gps_of_the_camera(flight):
+    root, truth = flight
+    to_ll = Transformer.from_crs(f"EPSG:{EPSG}", "EPSG:4326", always_xy=True)
+    x0, y0, _ = truth.origin
+    for image in truth.images:
+        lat, lon = photo_position(str(root / "photos" / image.name))
+        C = image.camera.centre
+        lon_t, lat_t = to_ll.transform(x0 + C[0], y0 + C[1])
+        assert abs(lat - lat_t) < 1e-6 and abs(lon - lon_t) < 1e-6  # EXIF keeps 1e-4 arc seconds
+
+
+def test_a_photo_elsewhere_loses_its_observations(flight, tmp_path):
+    root, truth = flight
+    photos, name = _with_moved_photo(flight, tmp_path)
+    config = preset_config(dictionary="DICT_4X4_100")
+    checked = find_gcps(photos, config, _points(root))
+    plain = find_gcps(photos, config, _points(root), check_positions=False)
+    moved = {o for o in _observed(plain) if o[1] == name}
+    assert moved, "the moved photo shows GCPs"
+    assert _observed(checked) == _observed(plain) - moved
+    far = [p for p in checked.problems if p.kind == "far-from-point"]
+    assert sorted(p.source.rsplit("/", 1)[-1] for p in far) == [name] * len(moved)
+    assert all("m from that GCP's surveyed position" in p.message for p in far)
+    # the other photos are where the flight was: nothing else is far, and the check changes nothing there
+    assert not [p for p in plain.problems if p.kind == "far-from-point"]
+
+
+def test_a_point_whose_coordinates_are_wrong_is_reported_at_its_line(flight, tmp_path):
+    root, truth = flight
+    lines = (root / "gcp.txt").read_text().splitlines()
+    label, e, n, z = lines[1].split()
+    lines[1] = " ".join([label, f"{float(e) + 3000:.3f}", n, z])  # a typo in the easting
+    (tmp_path / "gcp.txt").write_text("\n".join(lines) + "\n")
+    points = read_control_points(tmp_path / "gcp.txt", crs=f"EPSG:{EPSG}")
+    result = find_gcps(root / "photos", preset_config(dictionary="DICT_4X4_100"), points)
+    assert label not in {m.point.label for m in result.measurements}
+    assert {m.point.label for m in result.measurements} == {g.label for g in truth.gcps} - {label}
+    far = [p for p in result.problems if p.kind == "far-from-point"]
+    assert len(far) == 1 and far[0].source.endswith("gcp.txt:2")
+    assert "coordinates look wrong" in far[0].message
+
+
+def test_nothing_is_checked_without_a_crs_or_enough_positions(flight, tmp_path):
+    root, truth = flight
+    photos, name = _with_moved_photo(flight, tmp_path)
+    config = preset_config(dictionary="DICT_4X4_100")
+    no_crs = find_gcps(photos, config, read_control_points(root / "gcp.txt"))
+    assert any(m.image.endswith(name) for m in no_crs.measurements)
+    # two photos: fewer observations than a median distance can be trusted from
+    few = tmp_path / "few"
+    few.mkdir()
+    for image in (truth.images[1].name, name):
+        shutil.copy(photos / image, few / image)
+    result = find_gcps(few, config, _points(root))
+    assert any(m.image.endswith(name) for m in result.measurements)
+    assert not [p for p in result.problems if p.kind == "far-from-point"]
+
+
+def test_a_photo_without_gps_is_not_checked_and_the_others_still_are(flight, tmp_path):
+    root, truth = flight
+    photos, moved = _with_moved_photo(flight, tmp_path)
+    bare = truth.images[3].name
+    with Image.open(root / "photos" / bare) as im:
+        im.save(photos / bare, "JPEG", quality=95)  # no EXIF at all
+    assert photo_position(str(photos / bare)) is None
+    result = find_gcps(photos, preset_config(dictionary="DICT_4X4_100"), _points(root))
+    assert any(m.image.endswith(bare) for m in result.measurements)
+    assert not any(m.image.endswith(moved) for m in result.measurements)
+    far = {p.source.rsplit("/", 1)[-1] for p in result.problems if p.kind == "far-from-point"}
+    assert far == {moved}
+
+
+def test_the_check_is_switched_off_from_the_command_line_and_the_job_file(flight, tmp_path):
+    root, truth = flight
+    photos, name = _with_moved_photo(flight, tmp_path)
+    shutil.copy(root / "gcp.txt", tmp_path / "gcp.txt")
+    base = ["detect", str(photos), "-d", "DICT_4X4_100", "-t", "ODM", "-i", str(tmp_path / "gcp.txt"),
+            "--epsg", str(EPSG), "--no-cache", "-q"]
+    assert main(base + ["-o", str(tmp_path / "checked.txt")]) == 0
+    assert main(base + ["-o", str(tmp_path / "all.txt"), "--no-position-check"]) == 0
+    checked = (tmp_path / "checked.txt").read_text()
+    everything = (tmp_path / "all.txt").read_text()
+    assert name not in checked and name in everything
+    job = tmp_path / "job.toml"
+    job.write_text(textwrap.dedent(f"""\
+        [inputs]
+        paths = ["photos"]
+        [detector]
+        dictionary = "DICT_4X4_100"
+        [coordinates]
+        path = "gcp.txt"
+        crs = "EPSG:{EPSG}"
+        [[outputs]]
+        format = "ODM"
+        path = "job_out/gcp_list.txt"
+        [run]
+        output_dir = "job_out"
+        position_check = false
+        """))
+    assert main(["run", str(job), "--no-cache", "-q"]) == 0
+    assert (tmp_path / "job_out" / "gcp_list.txt").read_text() == everything
+
+
+def test_far_means_far_beyond_the_flight(flight):
+    # the flight's own photos are within a footprint of their GCPs: far from the reach
+    root, truth = flight
+    to_ll = Transformer.from_crs(f"EPSG:{EPSG}", "EPSG:4326", always_xy=True)
+    from pyproj import Geod
+
+    points = {p.label: p for p in _points(root).points}
+    worst = 0.0
+    for g in truth.gcps:
+        lon_p, lat_p = to_ll.transform(points[g.label].x, points[g.label].y)
+        for name in truth.images_of(g.label):
+            lat, lon = photo_position(str(root / "photos" / name))
+            worst = max(worst, abs(Geod(ellps="WGS84").inv(lon, lat, lon_p, lat_p)[2]))
+    assert 5.0 < worst < FAR_MIN_M / 2
+
+
+@pytest.mark.parametrize("lat_ref, lon_ref, sign", [("N", "E", (1, 1)), ("S", "W", (-1, -1)), ("S", "E", (-1, 1))])
+def test_photo_position_reads_every_hemisphere(tmp_path, lat_ref, lon_ref, sign):
+    exif = Image.Exif()
+    gps = exif.get_ifd(0x8825)
+    gps[1], gps[2] = lat_ref, (33, 51, 54.5)
+    gps[3], gps[4] = lon_ref, (151, 12, 36.0)
+    path = tmp_path / "p.jpg"
+    Image.new("RGB", (8, 8)).save(path, "JPEG", exif=exif.tobytes())
+    lat, lon = photo_position(str(path))
+    assert lat == pytest.approx(sign[0] * (33 + 51 / 60 + 54.5 / 3600), abs=1e-9)
+    assert lon == pytest.approx(sign[1] * (151 + 12 / 60 + 36 / 3600), abs=1e-9)
+
+
+def test_a_gps_block_without_a_fix_is_no_position(tmp_path):
+    for tags in ({1: "N", 2: (0, 0, 0), 3: "E", 4: (0, 0, 0)},  # what some cameras write before a fix
+                 {2: (47, 30, 0), 4: (19, 2, 0)},  # no N/S, E/W references
+                 {1: "N", 2: (147, 0, 0), 3: "E", 4: (19, 0, 0)}):  # not a latitude
+        exif = Image.Exif()
+        gps = exif.get_ifd(0x8825)
+        for tag, value in tags.items():
+            gps[tag] = value
+        path = tmp_path / "p.jpg"
+        Image.new("RGB", (8, 8)).save(path, "JPEG", exif=exif.tobytes())
+        assert photo_position(str(path)) is None, tags
+    (tmp_path / "broken.jpg").write_bytes(b"\xff\xd8 not really")
+    assert photo_position(str(tmp_path / "broken.jpg")) is None
