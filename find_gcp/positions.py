@@ -4,21 +4,21 @@ A marker read as a survey id where that GCP is not (a look-alike on the ground, 
 of the 3x3 set, whose ids are one cell apart) would pull the reconstruction towards the wrong
 surveyed point: worse than a marker missed. Detection alone cannot always tell: a dark square
 with one light spot at 10 px is a spot-like id to any reader. The photo's own position can.
-A drone camera sees the ground around the point below it, out to about its height times the
-half-diagonal of its field of view (further when the photo is oblique), and its GPS is a few
-metres off. The photos that truly show a GCP therefore lie within the same reach of it as every
-other GCP's photos lie of theirs, while a false read lies wherever the look-alike was.
 
-So, when the coordinates' CRS is known and the photos carry GPS, every observation's distance
-from its point's surveyed position is measured (on the WGS 84 ellipsoid), and an observation
-further than :data:`FAR_FACTOR` times the run's median distance, and at least
-:data:`FAR_MIN_M`, is left out of the GCP files and reported. The reach comes from the run
-itself, so it suits a 30 m flight and a 120 m one alike, and needs neither the flight's height
-(EXIF altitudes are above sea level or above the take-off point, depending on the drone) nor the
-lens. With fewer than :data:`MIN_OBSERVATIONS` positioned observations there is no reach to
-trust and nothing is checked. When every observation of one GCP is far, its photos agree with
-each other and it is the point's coordinates that look wrong (a typo, another CRS): the problem
-then names the coordinate file's line.
+A marker of side ``s`` metres seen from ``D`` metres by a camera of focal length ``f`` pixels is
+about ``s * f / D`` pixels wide, and no wider: tilt only foreshortens it. So for every true read
+the product of the marker's side in the photo and the camera's horizontal distance from the GCP
+is at most ``s * f``: the same bound for a nadir photo and for an oblique one that sees a marker
+far off but small. The run's own reads give the scale: over a nadir flight their median product
+is about half the bound (two fifths with a wide-angle lens, a third with a 60 degree one). A
+read whose product is more than :data:`FAR_FACTOR` times the run's median, and whose photo was
+taken more than :data:`FAR_MIN_M` from the GCP, is not a view of that GCP: it is left out of the
+GCP files and reported. Nothing else is needed: no flight height (EXIF altitudes are above sea
+level or above the take-off point, depending on the drone), no lens, no marker size; GPS is a few
+metres off, far below the reach. With fewer than :data:`MIN_OBSERVATIONS` positioned reads there
+is no scale to trust and nothing is checked. When every read of one GCP is far, its photos agree
+with each other and it is the point's coordinates that look wrong (a typo, another CRS): the
+problem then names the coordinate file's line.
 """
 
 from __future__ import annotations
@@ -37,11 +37,11 @@ logger = logging.getLogger(__name__)
 #: (latitude, longitude), degrees, WGS 84
 LatLon = Tuple[float, float]
 
-#: an observation further from its point than this many times the run's median distance is far
-#: (in a nadir flight a photo that shows a GCP lies within about 2x the median of it: its
-#: footprint's corner is at 1.8x for a 4:3 frame; oblique photos reach further)
+#: a read whose (side in the photo x distance of the photo from its GCP) is more than this many
+#: times the run's median is far: true reads stay within about 2.5x (3x for a narrow lens)
 FAR_FACTOR = 5.0
-#: ... and further than this (metres): GPS error and small runs never make a reach this short
+#: ... and whose photo was taken further than this (metres) from its GCP: a false read closer than
+#: that is left for the reconstruction to find, and GPS error never comes near it
 FAR_MIN_M = 100.0
 #: positioned observations a run needs before its median distance is trusted
 MIN_OBSERVATIONS = 8
@@ -89,8 +89,9 @@ class PositionCheck:
     #: GCP label -> image paths whose observation of it is far
     far: Mapping[str, Set[str]] = field(default_factory=dict)
     problems: Tuple[Problem, ...] = ()
-    #: the distance beyond which an observation was far, metres (None: nothing was checked)
-    reach_m: Optional[float] = None
+    #: the run's median of (marker side in the photo, px) x (photo's distance from the GCP, m)
+    #: that the reach scales with (None: nothing was checked)
+    median_px_m: Optional[float] = None
 
 
 def check_positions(per_point: Mapping[str, Sequence[MarkerDetection]], points: Mapping[str, ControlPoint],
@@ -102,58 +103,56 @@ def check_positions(per_point: Mapping[str, Sequence[MarkerDetection]], points: 
     if crs is None:
         return PositionCheck()
     at = _points_latlon(points, crs)
-    pairs = [(label, d.image) for label, obs in per_point.items() if label in at
+    reads = [(label, d) for label, obs in per_point.items() if label in at
              for d in obs if positions.get(d.image) is not None]
-    if len(pairs) < MIN_OBSERVATIONS:
-        if pairs:
-            logger.info("photo positions not checked: %d observations with a GPS position, fewer than %d",
-                        len(pairs), MIN_OBSERVATIONS)
+    if len(reads) < MIN_OBSERVATIONS:
+        if reads:
+            logger.info("photo positions not checked: %d reads with a GPS position, fewer than %d",
+                        len(reads), MIN_OBSERVATIONS)
         return PositionCheck()
     from pyproj import Geod
 
-    lat1 = np.array([at[label][0] for label, _ in pairs])
-    lon1 = np.array([at[label][1] for label, _ in pairs])
-    lat2 = np.array([positions[image][0] for _, image in pairs])  # type: ignore[index]
-    lon2 = np.array([positions[image][1] for _, image in pairs])  # type: ignore[index]
+    lat1 = np.array([at[label][0] for label, _ in reads])
+    lon1 = np.array([at[label][1] for label, _ in reads])
+    lat2 = np.array([positions[d.image][0] for _, d in reads])  # type: ignore[index]
+    lon2 = np.array([positions[d.image][1] for _, d in reads])  # type: ignore[index]
     _, _, distance = Geod(ellps="WGS84").inv(lon1, lat1, lon2, lat2)
     distance = np.abs(np.asarray(distance, dtype=np.float64))
-    median = float(np.median(distance))
-    reach = max(FAR_FACTOR * median, FAR_MIN_M)
+    side = np.array([d.side_px for _, d in reads], dtype=np.float64)
+    median = float(np.median(side * distance))
+    reach = np.maximum(FAR_FACTOR * median / np.maximum(side, 1.0), FAR_MIN_M)  # metres, per read
+    by_label: Dict[str, list] = {}
+    for (label, d), m, r in zip(reads, distance.tolist(), reach.tolist()):
+        by_label.setdefault(label, []).append((d, m, r))
     far: Dict[str, Set[str]] = {}
     problems = []
-    by_label: Dict[str, list] = {}
-    for (label, image), d in zip(pairs, distance.tolist()):
-        by_label.setdefault(label, []).append((image, d))
-    for label in by_label:
-        seen = by_label[label]
-        out = [(image, d) for image, d in seen if d > reach]
+    for label, seen in by_label.items():
+        out = [(d, m, r) for d, m, r in seen if m > r]
         if not out:
             continue
-        far[label] = {image for image, _ in out}
+        far[label] = {d.image for d, _, _ in out}
         point = points[label]
         if len(out) == len(seen) and len(seen) > 1:
-            typical = float(np.median([d for _, d in out]))
+            typical = float(np.median([m for _, m, _ in out]))
             problems.append(Problem(
                 point.source or source,
                 f"GCP {label}: all {len(seen)} photos that show its marker were taken about {typical:.0f} m from its "
-                f"surveyed position, beyond the {reach:.0f} m this run's photos can see (they are a median "
-                f"{median:.0f} m from the GCPs they show): its coordinates look wrong (a typo, another CRS?); "
-                "not written to GCP files",
-                "far-from-point"))
+                f"surveyed position, further than a marker that size in the photo can be seen from (at most "
+                f"{max(r for _, _, r in out):.0f} m, judged from this run's other reads): its coordinates look "
+                "wrong (a typo, another CRS?); not written to GCP files", "far-from-point"))
             continue
-        for image, d in sorted(out):
+        for d, m, r in sorted(out, key=lambda x: x[0].image):
             problems.append(Problem(
-                image,
-                f"marker {point.marker_id} read as GCP {label}, but the photo was taken {d:.0f} m from that GCP's "
-                f"surveyed position, beyond the {reach:.0f} m this run's photos can see (they are a median "
-                f"{median:.0f} m from the GCPs they show): a false read (a look-alike, a misread cell) or a wrong "
-                "GPS position; not written to GCP files",
-                "far-from-point"))
+                d.image,
+                f"marker {point.marker_id} ({d.side_px:.0f} px) read as GCP {label}, but the photo was taken "
+                f"{m:.0f} m from that GCP's surveyed position, further than a marker that size in the photo can be "
+                f"seen from (at most {r:.0f} m, judged from this run's other reads): a false read (a look-alike, a "
+                "misread cell) or a wrong GPS position; not written to GCP files", "far-from-point"))
     for p in problems:
         logger.warning("%s", p)
-    logger.info("photo positions checked: %d observations, reach %.0f m, %d far", len(pairs), reach,
+    logger.info("photo positions checked: %d reads, median side x distance %.0f px m, %d far", len(reads), median,
                 sum(len(v) for v in far.values()))
-    return PositionCheck(far=far, problems=tuple(problems), reach_m=reach)
+    return PositionCheck(far=far, problems=tuple(problems), median_px_m=median)
 
 
 def _points_latlon(points: Mapping[str, ControlPoint], crs) -> Dict[str, LatLon]:

@@ -4,6 +4,7 @@ import shutil
 import textwrap
 
 import pytest
+import numpy as np
 from PIL import Image
 from pyproj import Transformer
 
@@ -207,3 +208,51 @@ def test_a_gps_block_without_a_fix_is_no_position(tmp_path):
         assert photo_position(str(path)) is None, tags
     (tmp_path / "broken.jpg").write_bytes(b"\xff\xd8 not really")
     assert photo_position(str(tmp_path / "broken.jpg")) is None
+
+
+def test_a_small_marker_far_off_in_an_oblique_photo_is_kept_a_large_one_is_not():
+    # a 20 MP survey camera (5472 x 3648 px, focal 3650 px) over 0.6 m markers: a nadir grid at
+    # 50 m and one photo tilted 60 degrees that sees markers 100-160 m away, small; each read's
+    # side is measured by projecting its marker's square
+    from find_gcp.positions import check_positions
+    from find_gcp.synthetic.camera import Camera
+    from find_gcp.types import ControlPoint, CoordinateText, MarkerDetection
+
+    E0, N0 = 350000.0, 5260000.0
+    to_ll = Transformer.from_crs(f"EPSG:{EPSG}", "EPSG:4326", always_xy=True)
+    gcps = {f"G{k}": (x, y) for k, (x, y) in enumerate([(5, 5), (40, 10), (75, 30), (20, 45), (90, 60), (60, 80)])}
+    points = {label: ControlPoint(label, E0 + x, N0 + y, 100.0, CoordinateText(str(E0 + x), str(N0 + y), "100"),
+                                  marker_id=k) for k, (label, (x, y)) in enumerate(gcps.items())}
+    cameras = {f"N{i}_{j}.JPG": Camera.nadir(5472, 3648, 3650.0, 15.0 + 30 * i, 10.0 + 30 * j, 50.0)
+               for i in range(3) for j in range(3)}
+    cameras["OBLIQUE.JPG"] = Camera.nadir(5472, 3648, 3650.0, -60.0, 40.0, 50.0, yaw_deg=90, tilt_deg=60,
+                                          tilt_azimuth_deg=90)
+    positions, per_point, oblique_far = {}, {}, []
+    for name, cam in cameras.items():
+        C = cam.centre
+        lon, lat = to_ll.transform(E0 + C[0], N0 + C[1])
+        positions[name] = (lat, lon)
+        for label, (x, y) in gcps.items():
+            square = np.array([[x - 0.3, y - 0.3, 0], [x + 0.3, y - 0.3, 0], [x + 0.3, y + 0.3, 0], [x - 0.3, y + 0.3, 0]])
+            px = cam.project(square)
+            if not np.all(np.isfinite(px)) or px.min() < 0 or px[:, 0].max() > 5471 or px[:, 1].max() > 3647:
+                continue
+            side = float(np.mean(np.linalg.norm(px - np.roll(px, 1, axis=0), axis=1)))
+            if side < 9:
+                continue  # too small to read
+            if name == "OBLIQUE.JPG":
+                oblique_far.append(np.hypot(x - C[0], y - C[1]))
+            per_point.setdefault(label, []).append(MarkerDetection(name, points[label].marker_id, tuple(map(tuple, px)),
+                                                                   tuple(px.mean(axis=0)), side, 1.0))
+    assert oblique_far and max(oblique_far) > 1.2 * FAR_MIN_M  # further off than the floor alone allows
+    check = check_positions(per_point, points, Transformer.from_crs(f"EPSG:{EPSG}", f"EPSG:{EPSG}").source_crs,
+                            positions)
+    assert check.median_px_m is not None and not check.far, check.far
+    # the same GCP read, as large as in the nadir photos, from a photo taken 400 m away
+    lon, lat = to_ll.transform(E0 + 400.0, N0 + 40.0)
+    positions["AWAY.JPG"] = (lat, lon)
+    large = per_point["G2"][0]
+    per_point["G2"].append(MarkerDetection("AWAY.JPG", large.marker_id, large.corners, large.centre, large.side_px, 1.0))
+    check = check_positions(per_point, points, Transformer.from_crs(f"EPSG:{EPSG}", f"EPSG:{EPSG}").source_crs,
+                            positions)
+    assert check.far == {"G2": {"AWAY.JPG"}}
