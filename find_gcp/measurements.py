@@ -13,7 +13,7 @@ from collections import defaultdict
 from dataclasses import dataclass
 from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
-from .positions import LatLon, check_positions
+from .positions import PhotoPosition, check_positions
 from .types import ControlPointSet, GcpMeasurement, ImageResult, MarkerDetection, Problem, image_name
 
 logger = logging.getLogger(__name__)
@@ -49,13 +49,13 @@ def _reverse_str(s: str) -> str:
 
 def assemble(
     images: Sequence[ImageResult], control_points: Optional[ControlPointSet], *, limit: Optional[int] = None,
-    positions: Optional[Mapping[str, Optional[LatLon]]] = None,
+    positions: Optional[Mapping[str, Optional[PhotoPosition]]] = None,
 ) -> Assembly:
     """Match every detection to its control point; keep at most ``limit`` best images per GCP.
 
     ``limit`` keeps the N best observations of each GCP by (score, marker size) — unlike
     Find-GCP's ``--limit``, which drops every observation of a GCP seen more than N times.
-    With ``positions`` (image path -> its GPS ``(lat, lon)`` or None), observations no photo
+    With ``positions`` (image path -> its ``PhotoPosition`` or None), observations no photo
     there could have made are left out first and reported (``find_gcp.positions``).
     """
     if limit is not None and limit < 1:

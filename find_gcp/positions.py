@@ -9,14 +9,19 @@ A marker of side ``s`` metres seen from ``D`` metres by a camera of focal length
 about ``s * f / D`` pixels wide, and no wider: tilt only foreshortens it. So for every true read
 the product of the marker's side in the photo and the camera's horizontal distance from the GCP
 is at most ``s * f``: the same bound for a nadir photo and for an oblique one that sees a marker
-far off but small. The run's own reads give the scale: over a nadir flight their median product
-is about half the bound (two fifths with a wide-angle lens, a third with a 60 degree one). A
-read whose product is more than :data:`FAR_FACTOR` times the run's median, and whose photo was
-taken more than :data:`FAR_MIN_M` from the GCP, is not a view of that GCP: it is left out of the
-GCP files and reported. Nothing else is needed: no flight height (EXIF altitudes are above sea
+far off but small. The run's own reads give the scale: over a nadir flight the lowest quarter of
+their products ends at about a third of the bound (a fifth with a 60 degree lens). A read whose
+product is more than :data:`FAR_FACTOR` times that quartile, and whose photo was taken more than
+:data:`FAR_MIN_M` from the GCP, is not a view of that GCP: it is left out of the GCP files and
+reported. A quartile rather than the median, so that the scale holds while up to three reads in
+four are false (two jobs' photos copied into one folder, the other job's prints having the same
+ids). Where the photo's EXIF gives its focal length (the 35 mm equivalent every drone writes),
+the bound itself is known for markers up to :data:`MAX_MARKER_M`, and a read beyond it is far
+whatever the other reads say: so a run with another site's coordinate file, which has no true
+read at all, is caught too. Nothing else is needed: no flight height (EXIF altitudes are above sea
 level or above the take-off point, depending on the drone), no lens, no marker size; GPS is a few
 metres off, far below the reach. With fewer than :data:`MIN_OBSERVATIONS` positioned reads there
-is no scale to trust and nothing is checked. When every read of one GCP is far, its photos agree
+is no scale to trust, and only the focal length's bound is checked. When every read of one GCP is far, its photos agree
 with each other and it is the point's coordinates that look wrong (a typo, another CRS): the
 problem then names the coordinate file's line.
 """
@@ -34,37 +39,60 @@ from .types import ControlPoint, MarkerDetection, Problem, image_name
 
 logger = logging.getLogger(__name__)
 
-#: (latitude, longitude), degrees, WGS 84
-LatLon = Tuple[float, float]
+
+
+@dataclass(frozen=True)
+class PhotoPosition:
+    """Where a photo was taken, and what its EXIF says of its lens."""
+
+    #: degrees, WGS 84
+    lat: float
+    lon: float
+    #: focal length in pixels of the stored image, from the EXIF 35 mm equivalent (None: not given)
+    focal_px: Optional[float] = None
+
 
 #: a read whose (side in the photo x distance of the photo from its GCP) is more than this many
-#: times the run's median is far: true reads stay within about 2.5x (3x for a narrow lens)
-FAR_FACTOR = 5.0
+#: times the run's lower quartile of it is far: true reads stay within about 3x (5x for a 60
+#: degree lens)
+FAR_FACTOR = 7.0
 #: ... and whose photo was taken further than this (metres) from its GCP: a false read closer than
 #: that is left for the reconstruction to find, and GPS error never comes near it
 FAR_MIN_M = 100.0
-#: positioned observations a run needs before its median distance is trusted
+#: positioned reads a run needs before its scale is trusted
 MIN_OBSERVATIONS = 8
+#: the largest GCP marker side assumed (metres) where the photo gives its focal length: a read of
+#: ``side_px`` was taken at most ``MAX_MARKER_M * focal_px / side_px`` from its marker, whatever
+#: the run's other reads say (a run whose coordinate file is another site's has no true read)
+MAX_MARKER_M = 3.0
 
-_GPS_IFD = 0x8825
+_GPS_IFD, _EXIF_IFD = 0x8825, 0x8769
+_FOCAL_35MM = 0xA405
+#: the diagonal of a 36 x 24 mm frame, which the 35 mm equivalent focal length refers to
+_FULL_FRAME_DIAGONAL_MM = math.hypot(36.0, 24.0)
 
 
-def photo_position(path: str) -> Optional[LatLon]:
-    """The photo's EXIF GPS latitude and longitude, or None when it has none (or a broken or
-    null one: 0, 0 is what some cameras write before a fix). Reads the header only."""
+def photo_position(path: str) -> Optional[PhotoPosition]:
+    """The photo's EXIF GPS latitude and longitude (and focal length), or None when it has none
+    (or a broken or null one: 0, 0 is what some cameras write before a fix). Reads the header only."""
     from PIL import Image
 
     try:
         with Image.open(path) as im:
-            gps = im.getexif().get_ifd(_GPS_IFD)
+            exif = im.getexif()
+            gps = exif.get_ifd(_GPS_IFD)
+            f35 = exif.get_ifd(_EXIF_IFD).get(_FOCAL_35MM)
+            diagonal = math.hypot(*im.size)
         lat = _degrees(gps.get(2), gps.get(1), "NS")
         lon = _degrees(gps.get(4), gps.get(3), "EW")
+        f35 = float(f35) if f35 is not None else None
     except (OSError, ValueError, TypeError, ZeroDivisionError, SyntaxError) as exc:
         logger.debug("%s: no usable GPS position (%s)", path, exc)
         return None
     if lat is None or lon is None or (lat == 0.0 and lon == 0.0) or abs(lat) > 90 or abs(lon) > 180:
         return None
-    return lat, lon
+    focal = f35 * diagonal / _FULL_FRAME_DIAGONAL_MM if f35 is not None and math.isfinite(f35) and f35 > 0 else None
+    return PhotoPosition(lat, lon, focal)
 
 
 def _degrees(dms, ref, hemispheres: str) -> Optional[float]:
@@ -89,13 +117,13 @@ class PositionCheck:
     #: GCP label -> image paths whose observation of it is far
     far: Mapping[str, Set[str]] = field(default_factory=dict)
     problems: Tuple[Problem, ...] = ()
-    #: the run's median of (marker side in the photo, px) x (photo's distance from the GCP, m)
-    #: that the reach scales with (None: nothing was checked)
-    median_px_m: Optional[float] = None
+    #: the run's lower quartile of (marker side in the photo, px) x (photo's distance from the
+    #: GCP, m) that the reach scales with (None: nothing was checked)
+    scale_px_m: Optional[float] = None
 
 
 def check_positions(per_point: Mapping[str, Sequence[MarkerDetection]], points: Mapping[str, ControlPoint],
-                    crs, positions: Mapping[str, Optional[LatLon]], source: str = "coordinates") -> PositionCheck:
+                    crs, positions: Mapping[str, Optional[PhotoPosition]], source: str = "coordinates") -> PositionCheck:
     """Which observations (``per_point``: GCP label -> detections) no photo at its GPS position
     could have made; see the module text. ``points`` are the GCPs by label, in ``crs`` (a
     ``pyproj.CRS``; None: nothing is checked), ``positions`` the photos' :func:`photo_position`.
@@ -105,22 +133,27 @@ def check_positions(per_point: Mapping[str, Sequence[MarkerDetection]], points: 
     at = _points_latlon(points, crs)
     reads = [(label, d) for label, obs in per_point.items() if label in at
              for d in obs if positions.get(d.image) is not None]
-    if len(reads) < MIN_OBSERVATIONS:
-        if reads:
-            logger.info("photo positions not checked: %d reads with a GPS position, fewer than %d",
-                        len(reads), MIN_OBSERVATIONS)
+    if not reads:
         return PositionCheck()
     from pyproj import Geod
 
     lat1 = np.array([at[label][0] for label, _ in reads])
     lon1 = np.array([at[label][1] for label, _ in reads])
-    lat2 = np.array([positions[d.image][0] for _, d in reads])  # type: ignore[index]
-    lon2 = np.array([positions[d.image][1] for _, d in reads])  # type: ignore[index]
+    seen_from = [positions[d.image] for _, d in reads]
+    lat2 = np.array([p.lat for p in seen_from])  # type: ignore[union-attr]
+    lon2 = np.array([p.lon for p in seen_from])  # type: ignore[union-attr]
     _, _, distance = Geod(ellps="WGS84").inv(lon1, lat1, lon2, lat2)
     distance = np.abs(np.asarray(distance, dtype=np.float64))
     side = np.array([d.side_px for _, d in reads], dtype=np.float64)
-    median = float(np.median(side * distance))
-    reach = np.maximum(FAR_FACTOR * median / np.maximum(side, 1.0), FAR_MIN_M)  # metres, per read
+    if len(reads) >= MIN_OBSERVATIONS:
+        scale = float(np.quantile(side * distance, 0.25))
+    else:
+        scale = math.inf
+        logger.info("photo positions checked against the lens alone: %d reads with a GPS position, fewer than %d",
+                    len(reads), MIN_OBSERVATIONS)
+    side = np.maximum(side, 1.0)
+    focal = np.array([p.focal_px if p.focal_px is not None else np.inf for p in seen_from])  # type: ignore[union-attr]
+    reach = np.maximum(np.minimum(FAR_FACTOR * scale, MAX_MARKER_M * focal) / side, FAR_MIN_M)  # metres, per read
     by_label: Dict[str, list] = {}
     for (label, d), m, r in zip(reads, distance.tolist(), reach.tolist()):
         by_label.setdefault(label, []).append((d, m, r))
@@ -137,25 +170,25 @@ def check_positions(per_point: Mapping[str, Sequence[MarkerDetection]], points: 
             problems.append(Problem(
                 point.source or source,
                 f"GCP {label}: all {len(seen)} photos that show its marker were taken about {typical:.0f} m from its "
-                f"surveyed position, further than a marker that size in the photo can be seen from (at most "
-                f"{max(r for _, _, r in out):.0f} m, judged from this run's other reads): its coordinates look "
-                "wrong (a typo, another CRS?); not written to GCP files", "far-from-point"))
+                f"surveyed position, further than markers that size in the photos can be seen from (at most "
+                f"{max(r for _, _, r in out):.0f} m): its coordinates look wrong (a typo, another CRS, another "
+                "site's file?); not written to GCP files", "far-from-point"))
             continue
         for d, m, r in sorted(out, key=lambda x: x[0].image):
             problems.append(Problem(
                 d.image,
                 f"marker {point.marker_id} ({d.side_px:.0f} px) read as GCP {label}, but the photo was taken "
                 f"{m:.0f} m from that GCP's surveyed position, further than a marker that size in the photo can be "
-                f"seen from (at most {r:.0f} m, judged from this run's other reads): a false read (a look-alike, a "
-                "misread cell) or a wrong GPS position; not written to GCP files", "far-from-point"))
+                f"seen from (at most {r:.0f} m): a false read (a look-alike, a misread cell) or a wrong GPS "
+                "position; not written to GCP files", "far-from-point"))
     for p in problems:
         logger.warning("%s", p)
-    logger.info("photo positions checked: %d reads, median side x distance %.0f px m, %d far", len(reads), median,
-                sum(len(v) for v in far.values()))
-    return PositionCheck(far=far, problems=tuple(problems), median_px_m=median)
+    logger.info("photo positions checked: %d reads, lower quartile of side x distance %.0f px m, %d far", len(reads),
+                scale, sum(len(v) for v in far.values()))
+    return PositionCheck(far=far, problems=tuple(problems), scale_px_m=scale if math.isfinite(scale) else None)
 
 
-def _points_latlon(points: Mapping[str, ControlPoint], crs) -> Dict[str, LatLon]:
+def _points_latlon(points: Mapping[str, ControlPoint], crs) -> Dict[str, Tuple[float, float]]:
     """Each point's (lat, lon), from its x, y in ``crs``; points that do not transform are left out."""
     from pyproj import Transformer
     from pyproj.exceptions import ProjError
@@ -170,7 +203,7 @@ def _points_latlon(points: Mapping[str, ControlPoint], crs) -> Dict[str, LatLon]
     return {k: (float(a), float(o)) for k, a, o in zip(labels, lat, lon) if math.isfinite(a) and math.isfinite(o)}
 
 
-def photo_positions(paths: Sequence[str]) -> Dict[str, Optional[LatLon]]:
+def photo_positions(paths: Sequence[str]) -> Dict[str, Optional[PhotoPosition]]:
     """:func:`photo_position` of each path."""
     out = {p: photo_position(p) for p in paths}
     missing = [image_name(p) for p, v in out.items() if v is None]

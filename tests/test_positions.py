@@ -30,7 +30,8 @@ def _moved(src, dst, east_m):
     """A copy of photo ``src`` whose EXIF GPS says it was taken ``east_m`` further east."""
     to_utm = Transformer.from_crs("EPSG:4326", f"EPSG:{EPSG}", always_xy=True)
     to_ll = Transformer.from_crs(f"EPSG:{EPSG}", "EPSG:4326", always_xy=True)
-    lat, lon = photo_position(str(src))
+    at = photo_position(str(src))
+    lat, lon = at.lat, at.lon
     e, n = to_utm.transform(lon, lat)
     lon2, lat2 = to_ll.transform(e + east_m, n)
     with Image.open(src) as im:
@@ -68,10 +69,13 @@ def test_photo_position_is_the_exif_gps_of_the_camera(flight):
     to_ll = Transformer.from_crs(f"EPSG:{EPSG}", "EPSG:4326", always_xy=True)
     x0, y0, _ = truth.origin
     for image in truth.images:
-        lat, lon = photo_position(str(root / "photos" / image.name))
+        at = photo_position(str(root / "photos" / image.name))
+        lat, lon = at.lat, at.lon
         C = image.camera.centre
         lon_t, lat_t = to_ll.transform(x0 + C[0], y0 + C[1])
         assert abs(lat - lat_t) < 1e-6 and abs(lon - lon_t) < 1e-6  # EXIF keeps 1e-4 arc seconds
+        # the 35 mm equivalent is a whole number of mm: the focal length comes back within 1 %
+        assert at.focal_px == pytest.approx(image.camera.K[0][0], rel=0.01)
 
 
 def test_a_photo_elsewhere_loses_its_observations(flight, tmp_path):
@@ -105,20 +109,44 @@ def test_a_point_whose_coordinates_are_wrong_is_reported_at_its_line(flight, tmp
     assert "coordinates look wrong" in far[0].message
 
 
-def test_nothing_is_checked_without_a_crs_or_enough_positions(flight, tmp_path):
+def test_without_a_crs_nothing_is_checked_and_few_reads_meet_the_lens_bound_only(flight, tmp_path):
     root, truth = flight
     photos, name = _with_moved_photo(flight, tmp_path)
     config = preset_config(dictionary="DICT_4X4_100")
     no_crs = find_gcps(photos, config, read_control_points(root / "gcp.txt"))
     assert any(m.image.endswith(name) for m in no_crs.measurements)
-    # two photos: fewer observations than a median distance can be trusted from
+    # two photos: too few reads for the run's scale, but the photo 2 km away is further than a
+    # 3 m marker of that size could be seen from with its lens
     few = tmp_path / "few"
     few.mkdir()
     for image in (truth.images[1].name, name):
         shutil.copy(photos / image, few / image)
     result = find_gcps(few, config, _points(root))
+    assert not any(m.image.endswith(name) for m in result.measurements)
+    assert any(m.image.endswith(truth.images[1].name) for m in result.measurements)
+    # a photo 60 m away is within the 100 m floor (and the lens bound, 3 m x 1100 px / ~27 px): kept
+    near = tmp_path / "near"
+    near.mkdir()
+    shutil.copy(photos / truth.images[1].name, near / truth.images[1].name)
+    _moved(root / "photos" / name, near / name, 60.0)
+    result = find_gcps(near, config, _points(root))
     assert any(m.image.endswith(name) for m in result.measurements)
     assert not [p for p in result.problems if p.kind == "far-from-point"]
+
+
+def test_another_sites_coordinate_file_is_caught_by_the_lens_bound(flight, tmp_path):
+    root, truth = flight
+    lines = []
+    for line in (root / "gcp.txt").read_text().splitlines():
+        label, e, n, z = line.split()
+        lines.append(" ".join([label, f"{float(e) + 4000:.3f}", f"{float(n) - 2500:.3f}", z]))
+    (tmp_path / "other.txt").write_text("\n".join(lines) + "\n")
+    points = read_control_points(tmp_path / "other.txt", crs=f"EPSG:{EPSG}")
+    result = find_gcps(root / "photos", preset_config(dictionary="DICT_4X4_100"), points)
+    assert not result.measurements
+    far = [p for p in result.problems if p.kind == "far-from-point"]
+    assert sorted(p.source for p in far) == sorted(f"{tmp_path / 'other.txt'}:{k + 1}" for k in range(len(lines)))
+    assert all("another site's file" in p.message for p in far)
 
 
 def test_a_photo_without_gps_is_not_checked_and_the_others_still_are(flight, tmp_path):
@@ -177,7 +205,8 @@ def test_far_means_far_beyond_the_flight(flight):
     for g in truth.gcps:
         lon_p, lat_p = to_ll.transform(points[g.label].x, points[g.label].y)
         for name in truth.images_of(g.label):
-            lat, lon = photo_position(str(root / "photos" / name))
+            at = photo_position(str(root / "photos" / name))
+            lat, lon = at.lat, at.lon
             worst = max(worst, abs(Geod(ellps="WGS84").inv(lon, lat, lon_p, lat_p)[2]))
     assert 5.0 < worst < FAR_MIN_M / 2
 
@@ -190,7 +219,9 @@ def test_photo_position_reads_every_hemisphere(tmp_path, lat_ref, lon_ref, sign)
     gps[3], gps[4] = lon_ref, (151, 12, 36.0)
     path = tmp_path / "p.jpg"
     Image.new("RGB", (8, 8)).save(path, "JPEG", exif=exif.tobytes())
-    lat, lon = photo_position(str(path))
+    at = photo_position(str(path))
+    lat, lon = at.lat, at.lon
+    assert at.focal_px is None  # no 35 mm equivalent focal length in this EXIF
     assert lat == pytest.approx(sign[0] * (33 + 51 / 60 + 54.5 / 3600), abs=1e-9)
     assert lon == pytest.approx(sign[1] * (151 + 12 / 60 + 36 / 3600), abs=1e-9)
 
@@ -214,7 +245,7 @@ def test_a_small_marker_far_off_in_an_oblique_photo_is_kept_a_large_one_is_not()
     # a 20 MP survey camera (5472 x 3648 px, focal 3650 px) over 0.6 m markers: a nadir grid at
     # 50 m and one photo tilted 60 degrees that sees markers 100-160 m away, small; each read's
     # side is measured by projecting its marker's square
-    from find_gcp.positions import check_positions
+    from find_gcp.positions import PhotoPosition, check_positions
     from find_gcp.synthetic.camera import Camera
     from find_gcp.types import ControlPoint, CoordinateText, MarkerDetection
 
@@ -231,7 +262,7 @@ def test_a_small_marker_far_off_in_an_oblique_photo_is_kept_a_large_one_is_not()
     for name, cam in cameras.items():
         C = cam.centre
         lon, lat = to_ll.transform(E0 + C[0], N0 + C[1])
-        positions[name] = (lat, lon)
+        positions[name] = PhotoPosition(lat, lon)  # no focal length: the run's scale alone
         for label, (x, y) in gcps.items():
             square = np.array([[x - 0.3, y - 0.3, 0], [x + 0.3, y - 0.3, 0], [x + 0.3, y + 0.3, 0], [x - 0.3, y + 0.3, 0]])
             px = cam.project(square)
@@ -247,10 +278,10 @@ def test_a_small_marker_far_off_in_an_oblique_photo_is_kept_a_large_one_is_not()
     assert oblique_far and max(oblique_far) > 1.2 * FAR_MIN_M  # further off than the floor alone allows
     check = check_positions(per_point, points, Transformer.from_crs(f"EPSG:{EPSG}", f"EPSG:{EPSG}").source_crs,
                             positions)
-    assert check.median_px_m is not None and not check.far, check.far
+    assert check.scale_px_m is not None and not check.far, check.far
     # the same GCP read, as large as in the nadir photos, from a photo taken 400 m away
     lon, lat = to_ll.transform(E0 + 400.0, N0 + 40.0)
-    positions["AWAY.JPG"] = (lat, lon)
+    positions["AWAY.JPG"] = PhotoPosition(lat, lon)
     large = per_point["G2"][0]
     per_point["G2"].append(MarkerDetection("AWAY.JPG", large.marker_id, large.corners, large.centre, large.side_px, 1.0))
     check = check_positions(per_point, points, Transformer.from_crs(f"EPSG:{EPSG}", f"EPSG:{EPSG}").source_crs,
