@@ -18,12 +18,12 @@ four are false (two jobs' photos copied into one folder, the other job's prints 
 ids). Where the photo's EXIF gives its focal length (the 35 mm equivalent every drone writes),
 the bound itself is known for markers up to :data:`MAX_MARKER_M`, and a read beyond it is far
 whatever the other reads say: so a run with another site's coordinate file, which has no true
-read at all, is caught too. Nothing else is needed: no flight height (EXIF altitudes are above sea
-level or above the take-off point, depending on the drone), no lens, no marker size; GPS is a few
+read at all, is caught too. Neither the flight height (EXIF altitudes are above sea level or
+above the take-off point, depending on the drone) nor the marker size is needed; GPS is a few
 metres off, far below the reach. With fewer than :data:`MIN_OBSERVATIONS` positioned reads there
-is no scale to trust, and only the focal length's bound is checked. When every read of one GCP is far, its photos agree
-with each other and it is the point's coordinates that look wrong (a typo, another CRS): the
-problem then names the coordinate file's line.
+is no scale to trust, and only the focal length's bound is checked. When every read of one GCP
+is far, its photos agree with each other and it is the point's coordinates that look wrong (a
+typo, another CRS, another site's file): the problem then names the coordinate file's line.
 """
 
 from __future__ import annotations
@@ -38,7 +38,6 @@ import numpy as np
 from .types import ControlPoint, MarkerDetection, Problem, image_name
 
 logger = logging.getLogger(__name__)
-
 
 
 @dataclass(frozen=True)
