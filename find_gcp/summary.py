@@ -117,6 +117,10 @@ def format_summary(doc: Dict[str, Any], has_points: bool = True) -> List[str]:
             lines.append(f"find-gcp: GCPs not found in any photo: {', '.join(doc['gcps_not_found'])}")
         if doc["unknown_ids"]:
             lines.append(f"find-gcp: ids without coordinates (not written): {', '.join(map(str, doc['unknown_ids']))}")
+        far = [p for p in doc["problems"] if p["kind"] == "far-from-point"]
+        if far:
+            lines.append(f"find-gcp: {len(far)} read(s) or GCP(s) left out: the photos were taken too far from the GCP "
+                         "to show it (warnings above; --no-position-check writes them)")
     for s in doc["skipped"]:
         lines.append(f"  skipped {s['path']}: {s['reason']}")
     others = [p for p in doc["problems"] if p["kind"] not in SKIP_KINDS]

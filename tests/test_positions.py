@@ -163,13 +163,14 @@ def test_a_photo_without_gps_is_not_checked_and_the_others_still_are(flight, tmp
     assert far == {moved}
 
 
-def test_the_check_is_switched_off_from_the_command_line_and_the_job_file(flight, tmp_path):
+def test_the_check_is_switched_off_from_the_command_line_and_the_job_file(flight, tmp_path, capsys):
     root, truth = flight
     photos, name = _with_moved_photo(flight, tmp_path)
     shutil.copy(root / "gcp.txt", tmp_path / "gcp.txt")
     base = ["detect", str(photos), "-d", "DICT_4X4_100", "-t", "ODM", "-i", str(tmp_path / "gcp.txt"),
             "--epsg", str(EPSG), "--no-cache", "-q"]
-    assert main(base + ["-o", str(tmp_path / "checked.txt")]) == 0
+    assert main(base[:-1] + ["-o", str(tmp_path / "checked.txt")]) == 0
+    assert "read(s) or GCP(s) left out: the photos were taken too far" in capsys.readouterr().err
     assert main(base + ["-o", str(tmp_path / "all.txt"), "--no-position-check"]) == 0
     checked = (tmp_path / "checked.txt").read_text()
     everything = (tmp_path / "all.txt").read_text()
