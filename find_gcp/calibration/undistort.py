@@ -173,6 +173,12 @@ class Undistorter:
         kwargs = {"exif": exif} if exif else {}
         if kind == "JPEG":
             kwargs.update(quality=quality, subsampling=0)
+        if out.dtype != np.uint8 and out.ndim == 3:
+            # Pillow writes 16-bit grey, not 16-bit colour; OpenCV would, but without the EXIF
+            # (GPS, camera) that the photo's reconstruction needs
+            raise CalibrationError(f"{src}: a {out.dtype} colour photo cannot be written with its EXIF; convert it to "
+                                   "8 bits (or undistort the GCP coordinates instead: find-gcp detect --camera ... "
+                                   "--undistort-points)")
         encoded = io.BytesIO()
         try:
             Image.fromarray(out).save(encoded, format=kind, **kwargs)

@@ -22,7 +22,7 @@ import os
 from dataclasses import dataclass
 from typing import Callable, Dict, Iterable, List, Optional, Sequence, Tuple, Union
 
-from ..errors import ConfigError, ImageReadError
+from ..errors import CalibrationError, ConfigError, ImageReadError
 from ..images import discover_images, read_problem
 from ..types import Problem
 from ..workers import quiet_worker, run_in_pool, worker_count
@@ -137,6 +137,10 @@ def _undistort_one(undistorter: Undistorter, pair: Tuple[str, str]) -> Union[Cam
     except ImageReadError as exc:
         logger.info("skipped %s", exc)
         return read_problem(photo, exc)
+    except CalibrationError as exc:  # a photo this format cannot hold (a 16-bit colour one)
+        logger.info("skipped %s", exc)
+        message, prefix = str(exc), f"{photo}: "
+        return Problem(photo, message[len(prefix):] if message.startswith(prefix) else message, "unwritable")
 
 
 def _save_models(models: Dict[Tuple[int, int], CameraModel], out_dir: str) -> Iterable[str]:

@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     with count_bar(wanted(args.quiet)) as progress:
         outcome = undistort_photos(model, args.names, args.output, alpha=args.alpha, recursive=args.recursive,
                                    workers=args.workers, progress=progress)
-    total = len(outcome.written) + sum(p.kind == "unreadable" for p in outcome.problems)
+    total = len(outcome.written) + sum(p.kind in ("unreadable", "unwritable") for p in outcome.problems)
     if not args.quiet:
         print(f"undistorted {len(outcome.written)} of {total} photos into {args.output} (alpha {args.alpha:g}); "
               f"camera model: {', '.join(os.path.basename(c) for c in outcome.cameras) or 'none'}", file=sys.stderr)

@@ -63,3 +63,25 @@ def test_resized_photos_use_scaled_intrinsics(true_model):
     und = Undistorter(true_model)
     small = und.undistort(np.zeros((300, 400), np.uint8))
     assert small.shape == (300, 400) and und.output_model((400, 300)).width == 400
+
+
+def test_16_bit_grey_photos_undistort_exactly_and_16_bit_colour_ones_are_refused(tmp_path, true_model):
+    import cv2
+    import pytest
+
+    from find_gcp.errors import CalibrationError
+
+    und = Undistorter(true_model, alpha=0.0)
+    rng = np.random.default_rng(3)
+    grey = (rng.random(SIZE[::-1]) * 65535).astype(np.uint16)
+    for ext in (".tif", ".png"):
+        cv2.imwrite(str(tmp_path / f"grey{ext}"), grey)
+        und.undistort_file(tmp_path / f"grey{ext}", tmp_path / f"out{ext}")
+        back = cv2.imread(str(tmp_path / f"out{ext}"), cv2.IMREAD_UNCHANGED)
+        assert back.dtype == np.uint16  # not squeezed to 8 bits
+        np.testing.assert_array_equal(back, und.undistort(grey))
+    colour = (rng.random(SIZE[::-1] + (3,)) * 65535).astype(np.uint16)
+    cv2.imwrite(str(tmp_path / "colour.tif"), colour)
+    with pytest.raises(CalibrationError, match="colour.tif: a uint16 colour photo cannot be written with its EXIF"):
+        und.undistort_file(tmp_path / "colour.tif", tmp_path / "out_colour.tif")
+    assert not (tmp_path / "out_colour.tif").exists()

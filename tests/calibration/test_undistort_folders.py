@@ -126,3 +126,17 @@ def test_calibrated_models_cross_to_worker_processes(full_calibration):
     camera = full_calibration.camera
     assert camera.board is not None and camera.diagnostics
     assert pickle.loads(pickle.dumps(camera)) == camera
+
+
+def test_a_16_bit_colour_photo_is_skipped_and_listed_the_rest_written(flight, model, tmp_path):
+    rng = np.random.default_rng(4)
+    cv2.imwrite(str(flight / "100MEDIA" / "DJI_0003.TIF"), (rng.random(SIZE[::-1] + (3,)) * 65535).astype(np.uint16))
+    cv2.imwrite(str(flight / "100MEDIA" / "DJI_0004.TIF"), (rng.random(SIZE[::-1]) * 65535).astype(np.uint16))
+    out = tmp_path / "und"
+    run = undistort_photos(model, [flight], out)
+    assert sorted(os.path.relpath(dst, out) for _, dst in run.written) == sorted([
+        os.path.join("100MEDIA", "DJI_0001.JPG"), os.path.join("100MEDIA", "DJI_0004.TIF"),
+        os.path.join("101MEDIA", "DJI_0001.JPG")])
+    kinds = {os.path.basename(p.source): p.kind for p in run.problems}
+    assert kinds == {"DJI_0002.JPG": "unreadable", "DJI_0003.TIF": "unwritable"}
+    assert not (out / "100MEDIA" / "DJI_0003.TIF").exists()
