@@ -171,7 +171,7 @@ def check_positions(per_point: Mapping[str, Sequence[MarkerDetection]], points: 
                 f"GCP {label}: all {len(seen)} photos that show its marker were taken about {typical:.0f} m from its "
                 f"surveyed position, further than markers that size in the photos can be seen from (at most "
                 f"{max(r for _, _, r in out):.0f} m): its coordinates look wrong (a typo, another CRS, another "
-                "site's file?); not written to GCP files", "far-from-point"))
+                "site's file?), or the photos' GPS does; not written to GCP files", "far-from-point"))
             continue
         for d, m, r in sorted(out, key=lambda x: x[0].image):
             problems.append(Problem(
