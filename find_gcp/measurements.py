@@ -10,7 +10,7 @@ from __future__ import annotations
 import logging
 import re
 from collections import defaultdict
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
 from .positions import PhotoPosition, check_positions
@@ -30,6 +30,8 @@ class Assembly:
     #: GCP label -> image names it is measured in (after the limit)
     gcp_images: Mapping[str, Tuple[str, ...]]
     problems: Tuple[Problem, ...]
+    #: GCP label -> image names whose read of it the photo's position ruled out
+    far_reads: Mapping[str, Tuple[str, ...]] = field(default_factory=dict)
 
 
 def natural_key(label: str) -> Tuple:
@@ -76,10 +78,13 @@ def assemble(
     measurements: List[GcpMeasurement] = []
     gcp_images: Dict[str, Tuple[str, ...]] = {}
     problems: List[Problem] = []
+    far_reads: Dict[str, Tuple[str, ...]] = {}
     if positions is not None and control_points is not None:
         check = check_positions(per_point, points, control_points.crs, positions, control_points.source)
-        for label, far in check.far.items():
+        for label in sorted(check.far, key=natural_key):
+            far = check.far[label]
             per_point[label] = [d for d in per_point[label] if d.image not in far]
+            far_reads[label] = tuple(sorted(image_name(p) for p in far))
         problems.extend(check.problems)
     for label in sorted(per_point, key=natural_key):
         if not per_point[label]:
@@ -113,4 +118,5 @@ def assemble(
         unknown_ids={k: tuple(v) for k, v in sorted(unknown.items())},
         gcp_images=gcp_images,
         problems=tuple(problems),
+        far_reads=far_reads,
     )

@@ -267,6 +267,7 @@ def assemble_result(
         markers_found=sum(len(r.detections) for r in results),
         gcp_images=dict(assembly.gcp_images),
         unknown_ids=tuple(assembly.unknown_ids),
+        far_reads=dict(assembly.far_reads),
         duplicates=sum(1 for p in problems if p.kind == "duplicate"),
         elapsed_s=(time.perf_counter() - started) if started is not None else 0.0,
     )

@@ -12,8 +12,9 @@ Document (``format`` = ``find-gcp-summary/1``)::
      "markers_found", "duplicates_resolved",
      "gcps": {label: {"images": [names], "count"}},  # after the limit
      "gcps_below_odm_minimum": [labels],            # fewer than ODM's 3 images
-     "gcps_not_found": [labels],                    # control points seen in no photo
+     "gcps_not_found": [labels],                    # control points measured in no photo
      "unknown_ids": [ids],                          # markers without coordinates
+     "far_reads": {label: [names]},                 # reads left out by the position check
      "problems": [{"source", "message", "kind"}], "warnings": [str],
      "outputs": [paths or "-" for stdout], "elapsed_s"}
 """
@@ -69,6 +70,7 @@ def build_summary(result: RunResult, stats, job=None, written: Sequence[Optional
                                    if len(set(names)) < ODM_MIN_IMAGES],
         "gcps_not_found": not_found,
         "unknown_ids": list(s.unknown_ids),
+        "far_reads": {label: list(names) for label, names in s.far_reads.items()},
         "problems": [{"source": p.source, "message": p.message, "kind": p.kind} for p in result.problems],
         "warnings": list(warnings),
         "outputs": [w if w is not None else "-" for w in written],
@@ -117,10 +119,11 @@ def format_summary(doc: Dict[str, Any], has_points: bool = True) -> List[str]:
             lines.append(f"find-gcp: GCPs not found in any photo: {', '.join(doc['gcps_not_found'])}")
         if doc["unknown_ids"]:
             lines.append(f"find-gcp: ids without coordinates (not written): {', '.join(map(str, doc['unknown_ids']))}")
-        far = [p for p in doc["problems"] if p["kind"] == "far-from-point"]
+        far = doc.get("far_reads", {})
         if far:
-            lines.append(f"find-gcp: {len(far)} read(s) or GCP(s) left out: the photos were taken too far from the GCP "
-                         "to show it (warnings above; --no-position-check writes them)")
+            lines.append(f"find-gcp: {sum(len(v) for v in far.values())} read(s) of GCP(s) {', '.join(far)} left out: the "
+                         "photos were taken too far from the GCP to show it (warnings above; --no-position-check "
+                         "writes them)")
     for s in doc["skipped"]:
         lines.append(f"  skipped {s['path']}: {s['reason']}")
     others = [p for p in doc["problems"] if p["kind"] not in SKIP_KINDS]

@@ -178,6 +178,8 @@ class RunSummary:
     gcp_images: Mapping[str, Tuple[str, ...]] = field(default_factory=dict)
     #: marker ids found in images that have no control point
     unknown_ids: Tuple[int, ...] = ()
+    #: GCP label -> image names whose read of it the position check left out (``find_gcp.positions``)
+    far_reads: Mapping[str, Tuple[str, ...]] = field(default_factory=dict)
     #: number of duplicate detections resolved by score
     duplicates: int = 0
     elapsed_s: float = 0.0
@@ -190,6 +192,7 @@ class RunSummary:
             "markers_found": self.markers_found,
             "gcp_images": {k: list(v) for k, v in self.gcp_images.items()},
             "unknown_ids": list(self.unknown_ids),
+            "far_reads": {k: list(v) for k, v in self.far_reads.items()},
             "duplicates": self.duplicates,
             "elapsed_s": round(self.elapsed_s, 3),
         }

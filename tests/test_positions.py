@@ -1,5 +1,6 @@
 """The photo-position check: a GCP observation the photo's GPS rules out is left out and reported."""
 
+import json
 import shutil
 import textwrap
 
@@ -169,8 +170,10 @@ def test_the_check_is_switched_off_from_the_command_line_and_the_job_file(flight
     shutil.copy(root / "gcp.txt", tmp_path / "gcp.txt")
     base = ["detect", str(photos), "-d", "DICT_4X4_100", "-t", "ODM", "-i", str(tmp_path / "gcp.txt"),
             "--epsg", str(EPSG), "--no-cache", "-q"]
-    assert main(base[:-1] + ["-o", str(tmp_path / "checked.txt")]) == 0
-    assert "read(s) or GCP(s) left out: the photos were taken too far" in capsys.readouterr().err
+    assert main(base[:-1] + ["-o", str(tmp_path / "checked.txt"), "--summary", str(tmp_path / "summary.json")]) == 0
+    far_reads = json.loads((tmp_path / "summary.json").read_text())["far_reads"]
+    assert far_reads and all(names == [name] for names in far_reads.values())
+    assert f"{len(far_reads)} read(s) of GCP(s) {', '.join(far_reads)} left out" in capsys.readouterr().err
     assert main(base + ["-o", str(tmp_path / "all.txt"), "--no-position-check"]) == 0
     checked = (tmp_path / "checked.txt").read_text()
     everything = (tmp_path / "all.txt").read_text()
