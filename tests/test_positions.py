@@ -10,6 +10,8 @@ from PIL import Image
 from pyproj import Transformer
 
 from find_gcp.cli import main
+from find_gcp.config import load_job
+from find_gcp.errors import ConfigError
 from find_gcp.coordinates import read_control_points
 from find_gcp.detect import preset_config
 from find_gcp.pipeline import find_gcps
@@ -196,6 +198,15 @@ def test_the_check_is_switched_off_from_the_command_line_and_the_job_file(flight
         """))
     assert main(["run", str(job), "--no-cache", "-q"]) == 0
     assert (tmp_path / "job_out" / "gcp_list.txt").read_text() == everything
+    capsys.readouterr()
+    assert main(["run", str(job), "--dry-run"]) == 0
+    assert "GCP reads not checked against the photos' GPS positions" in capsys.readouterr().err
+    job.write_text(job.read_text().replace("position_check = false", "position_check = true"))
+    assert main(["run", str(job), "--dry-run"]) == 0
+    assert "GCP reads checked against the photos' GPS positions" in capsys.readouterr().err
+    job.write_text(job.read_text().replace("position_check = true", "position_check = \"no\""))
+    with pytest.raises(ConfigError, match="run.position_check.*true or false"):
+        load_job(job)
 
 
 def test_far_means_far_beyond_the_flight(flight):
