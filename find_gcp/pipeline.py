@@ -32,7 +32,7 @@ from .detect import Detector, DetectorConfig, preset_config
 from .errors import ConfigError, ImageReadError
 from .images import discover_images, file_identity, read_gray, read_problem
 from .measurements import assemble
-from .positions import photo_positions
+from .positions import missed_points, photo_positions
 from .types import ControlPointSet, ImageResult, Problem, RunResult, RunSummary
 from .workers import quiet_worker, run_in_pool, worker_count
 
@@ -185,6 +185,21 @@ def find_gcps(
                            check_positions=check_positions)
 
 
+def _missed_points(results: Sequence[ImageResult], control_points: ControlPointSet, assembly, positions) -> List[Problem]:
+    """GCPs measured in no photo though photos were taken close to them (``positions.missed_points``);
+    the positions of photos without survey ids are read only when some GCP is missing."""
+    missing = [p for p in control_points.points if p.label not in assembly.gcp_images]
+    if not missing:
+        return []
+    everywhere = dict(positions)
+    everywhere.update(photo_positions([r.path for r in results if r.ok and r.path not in positions]))
+    measured = defaultdict(list)
+    for m in assembly.measurements:
+        measured[m.point.label].append(m.image)
+    points = {m.point.label: m.point for m in assembly.measurements}
+    return list(missed_points(missing, measured, points, control_points.crs, everywhere))
+
+
 def undistorted(results: Sequence[ImageResult], model: Optional["CameraModel"], alpha: float) -> List[ImageResult]:
     """``results`` in the undistorted photos' frame (unchanged when ``model`` is None); the
     cache always holds the photos' own coordinates, so a camera change needs no new detection."""
@@ -259,6 +274,8 @@ def assemble_result(
         logger.warning("%s", p)
         problems.append(p)
     problems.extend(assembly.problems)
+    if positions is not None and control_points is not None:
+        problems.extend(_missed_points(results, control_points, assembly, positions))
     read = [r for r in results if r.ok]
     summary = RunSummary(
         images_total=len(results),

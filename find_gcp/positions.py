@@ -24,6 +24,9 @@ metres off, far below the reach. With fewer than :data:`MIN_OBSERVATIONS` positi
 is no scale to trust, and only the focal length's bound is checked. When every read of one GCP
 is far, its photos agree with each other and it is the point's coordinates that look wrong (a
 typo, another CRS, another site's file): the problem then names the coordinate file's line.
+
+The same positions tell a GCP that was flown over but never read from one no photo came near
+(:func:`missed_points`): the first is worth a look at the photos taken over it.
 """
 
 from __future__ import annotations
@@ -210,3 +213,47 @@ def photo_positions(paths: Sequence[str]) -> Dict[str, Optional[PhotoPosition]]:
         logger.info("%d of %d photos with GCP observations have no GPS position (%s%s)", len(missing), len(out),
                     ", ".join(missing[:3]), " ..." if len(missing) > 3 else "")
     return out
+
+
+def missed_points(missing: Sequence[ControlPoint], measured: Mapping[str, Sequence[str]],
+                  points: Mapping[str, ControlPoint], crs,
+                  positions: Mapping[str, Optional[PhotoPosition]]) -> Tuple[Problem, ...]:
+    """Problems for the GCPs in ``missing`` (measured in no photo) that photos were taken close
+    to: closer than this run's photos usually are to the GCPs they show (the median distance of
+    the reads in ``measured``: GCP label -> image paths, of ``points`` by label). Such a GCP was
+    flown over but its marker not read: covered, moved, trodden on, or too burnt or small. The
+    problem lists those photos, nearest first, for a look. ``positions`` are the photos'
+    :func:`photo_position`, of every photo read."""
+    if crs is None or not missing:
+        return ()
+    at = _points_latlon({**{p.label: p for p in missing}, **points}, crs)
+    pairs = [(at[label], positions[image]) for label, images in measured.items() if label in at
+             for image in images if positions.get(image) is not None]
+    photos = [(image, p) for image, p in positions.items() if p is not None]
+    if len(pairs) < MIN_OBSERVATIONS or not photos:
+        return ()
+    from pyproj import Geod
+
+    geod = Geod(ellps="WGS84")
+    seen = geod.inv([p.lon for _, p in pairs], [p.lat for _, p in pairs],
+                    [a[1] for a, _ in pairs], [a[0] for a, _ in pairs])[2]
+    typical = float(np.median(np.abs(seen)))
+    problems = []
+    for point in missing:
+        if point.label not in at:
+            continue
+        lat, lon = at[point.label]
+        d = np.abs(geod.inv([p.lon for _, p in photos], [p.lat for _, p in photos], [lon] * len(photos),
+                            [lat] * len(photos))[2])
+        near = [photos[i][0] for i in np.argsort(d, kind="stable") if d[i] <= typical]
+        if not near:
+            continue
+        names = ", ".join(image_name(p) for p in near[:5]) + (" ..." if len(near) > 5 else "")
+        problems.append(Problem(
+            point.source or point.label,
+            f"GCP {point.label} (marker {point.marker_id}) was read in no photo, though {len(near)} photo(s) were "
+            f"taken within {typical:.0f} m of it, as close as this run's photos are to the GCPs they show: its marker "
+            f"may be covered, moved or unreadable there; look at {names}", "gcp-not-seen"))
+    for p in problems:
+        logger.warning("%s", p)
+    return tuple(problems)

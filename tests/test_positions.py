@@ -302,3 +302,24 @@ def test_a_small_marker_far_off_in_an_oblique_photo_is_kept_a_large_one_is_not()
     check = check_positions(per_point, points, Transformer.from_crs(f"EPSG:{EPSG}", f"EPSG:{EPSG}").source_crs,
                             positions)
     assert check.far == {"G2": {"AWAY.JPG"}}
+
+
+def test_a_gcp_flown_over_but_never_read_names_the_photos_to_look_at(flight, tmp_path):
+    root, truth = flight
+    x0, y0, _ = truth.origin
+    centres = [(image.name, image.camera.centre) for image in truth.images]
+    cx = float(np.mean([c[0] for _, c in centres]))
+    cy = float(np.mean([c[1] for _, c in centres]))
+    # 40: a point under the flight whose marker is not there; 41: one 2 km away, never flown over
+    text = (root / "gcp.txt").read_text() + f"40 {x0 + cx:.3f} {y0 + cy:.3f} 112.0\n41 {x0 + cx + 2000:.3f} {y0 + cy:.3f} 112.0\n"
+    (tmp_path / "gcp.txt").write_text(text)
+    points = read_control_points(tmp_path / "gcp.txt", crs=f"EPSG:{EPSG}")
+    result = find_gcps(root / "photos", preset_config(dictionary="DICT_4X4_100"), points)
+    (problem,) = [p for p in result.problems if p.kind == "gcp-not-seen"]
+    assert problem.source.endswith(f"gcp.txt:{len(text.splitlines()) - 1}") and "GCP 40 " in problem.message
+    nearest = min(centres, key=lambda c: np.hypot(c[1][0] - cx, c[1][1] - cy))[0]
+    assert f"look at {nearest}" in problem.message
+    # the measurements are those of the flight's own GCPs, unchanged
+    assert {m.point.label for m in result.measurements} == {g.label for g in truth.gcps}
+    off = find_gcps(root / "photos", preset_config(dictionary="DICT_4X4_100"), points, check_positions=False)
+    assert not [p for p in off.problems if p.kind == "gcp-not-seen"]
