@@ -26,13 +26,13 @@ import sys
 import time
 from collections import Counter, defaultdict
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Callable, Dict, Iterable, List, Optional, Sequence, Tuple, Union
+from typing import TYPE_CHECKING, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
 
 from .detect import Detector, DetectorConfig, preset_config
 from .errors import ConfigError, ImageReadError
 from .images import discover_images, file_identity, read_gray, read_problem
-from .measurements import assemble
-from .positions import missed_points, photo_positions
+from .measurements import Assembly, assemble
+from .positions import PhotoPosition, missed_points, photo_positions
 from .types import ControlPointSet, ImageResult, Problem, RunResult, RunSummary
 from .workers import quiet_worker, run_in_pool, worker_count
 
@@ -185,7 +185,8 @@ def find_gcps(
                            check_positions=check_positions)
 
 
-def _missed_points(results: Sequence[ImageResult], control_points: ControlPointSet, assembly, positions) -> List[Problem]:
+def _missed_points(results: Sequence[ImageResult], control_points: ControlPointSet, assembly: Assembly,
+                   positions: Mapping[str, Optional[PhotoPosition]]) -> List[Problem]:
     """GCPs measured in no photo though photos were taken close to them (``positions.missed_points``);
     the positions of photos without survey ids are read only when some GCP is missing."""
     missing = [p for p in control_points.points if p.label not in assembly.gcp_images]
