@@ -181,10 +181,11 @@ def decode_image(data: bytes, path: str = "<bytes>",
     return image
 
 
-def read_problem(path: str, exc: ImageReadError) -> Problem:
-    """The :class:`Problem` of a photo that could not be read (its message without the path)."""
+def read_problem(path: str, exc: Exception, kind: str = "unreadable") -> Problem:
+    """The :class:`Problem` of a photo that could not be read, or written (``kind``): the
+    error's message without the path it starts with."""
     message, prefix = str(exc), f"{path}: "
-    return Problem(path, message[len(prefix):] if message.startswith(prefix) else message, "unreadable")
+    return Problem(path, message[len(prefix):] if message.startswith(prefix) else message, kind)
 
 
 def file_identity(path: str) -> Tuple[int, int]:

@@ -137,15 +137,8 @@ def check_positions(per_point: Mapping[str, Sequence[MarkerDetection]], points: 
              for d in obs if positions.get(d.image) is not None]
     if not reads:
         return PositionCheck()
-    from pyproj import Geod
-
-    lat1 = np.array([at[label][0] for label, _ in reads])
-    lon1 = np.array([at[label][1] for label, _ in reads])
     seen_from = [positions[d.image] for _, d in reads]
-    lat2 = np.array([p.lat for p in seen_from])  # type: ignore[union-attr]
-    lon2 = np.array([p.lon for p in seen_from])  # type: ignore[union-attr]
-    _, _, distance = Geod(ellps="WGS84").inv(lon1, lat1, lon2, lat2)
-    distance = np.abs(np.asarray(distance, dtype=np.float64))
+    distance = _metres([at[label] for label, _ in reads], [(p.lat, p.lon) for p in seen_from])  # type: ignore[union-attr]
     side = np.array([d.side_px for _, d in reads], dtype=np.float64)
     if len(reads) >= MIN_OBSERVATIONS:
         scale = float(np.quantile(side * distance, 0.25))
@@ -190,6 +183,14 @@ def check_positions(per_point: Mapping[str, Sequence[MarkerDetection]], points: 
     return PositionCheck(far=far, problems=tuple(problems), scale_px_m=scale if math.isfinite(scale) else None)
 
 
+def _metres(a: Sequence[Tuple[float, float]], b: Sequence[Tuple[float, float]]) -> np.ndarray:
+    """Distances (metres, on the WGS 84 ellipsoid) between the (lat, lon) pairs of ``a`` and ``b``."""
+    from pyproj import Geod
+
+    (lat1, lon1), (lat2, lon2) = np.asarray(a, dtype=np.float64).T, np.asarray(b, dtype=np.float64).T
+    return np.abs(np.asarray(Geod(ellps="WGS84").inv(lon1, lat1, lon2, lat2)[2], dtype=np.float64))
+
+
 def _points_latlon(points: Mapping[str, ControlPoint], crs) -> Dict[str, Tuple[float, float]]:
     """Each point's (lat, lon), from its x, y in ``crs``; points that do not transform are left out."""
     from pyproj import Transformer
@@ -232,19 +233,12 @@ def missed_points(missing: Sequence[ControlPoint], measured: Mapping[str, Sequen
     photos = [(image, p) for image, p in positions.items() if p is not None]
     if len(pairs) < MIN_OBSERVATIONS or not photos:
         return ()
-    from pyproj import Geod
-
-    geod = Geod(ellps="WGS84")
-    seen = geod.inv([p.lon for _, p in pairs], [p.lat for _, p in pairs],
-                    [a[1] for a, _ in pairs], [a[0] for a, _ in pairs])[2]
-    typical = float(np.median(np.abs(seen)))
+    typical = float(np.median(_metres([a for a, _ in pairs], [(p.lat, p.lon) for _, p in pairs])))
     problems = []
     for point in missing:
         if point.label not in at:
             continue
-        lat, lon = at[point.label]
-        d = np.abs(geod.inv([p.lon for _, p in photos], [p.lat for _, p in photos], [lon] * len(photos),
-                            [lat] * len(photos))[2])
+        d = _metres([at[point.label]] * len(photos), [(p.lat, p.lon) for _, p in photos])
         near = [photos[i][0] for i in np.argsort(d, kind="stable") if d[i] <= typical]
         if not near:
             continue

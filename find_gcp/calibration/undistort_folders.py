@@ -139,8 +139,7 @@ def _undistort_one(undistorter: Undistorter, pair: Tuple[str, str]) -> Union[Cam
         return read_problem(photo, exc)
     except CalibrationError as exc:  # a photo this format cannot hold (a 16-bit colour one)
         logger.info("skipped %s", exc)
-        message, prefix = str(exc), f"{photo}: "
-        return Problem(photo, message[len(prefix):] if message.startswith(prefix) else message, "unwritable")
+        return read_problem(photo, exc, "unwritable")
 
 
 def _save_models(models: Dict[Tuple[int, int], CameraModel], out_dir: str) -> Iterable[str]:
