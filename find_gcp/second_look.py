@@ -28,7 +28,13 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
 3. the small regions where ink meets paper and no marker has been found yet are cut out,
    upsampled 2x, packed into one mosaic and read by OpenCV's own detector
    (:func:`upsampled_reads`): a 9-16 px marker whose polygon did not come out as a quad at
-   full resolution often does at twice the size.
+   full resolution often does at twice the size;
+4. in the regions still without a marker, the paper itself is outlined (:func:`paper_quads`):
+   a stone lying across a white print's quiet zone joins the black square to the ground, which
+   the blob pass's threshold calls dark next to the bright paper, so no blob ends at the quiet
+   zone; the light blob of the paper still spans it, and its convex hull, simplified to 4
+   corners, is the quiet zone's outline, read shrunk (:data:`SHRINK`) like a quad whose outer
+   ring reads light.
 
 A read from the second look counts only when the marker's template then aligns to the photo
 (``find_gcp.refine``, with the stone masked out) with a residual of at most
@@ -506,6 +512,54 @@ def upsampled_reads(gray: np.ndarray, aruco: "cv2.aruco.ArucoDetector", regions:
     return reads
 
 
+#: the paper pass: adaptive threshold window (px) and how far above the local mean (grey
+#: levels) a pixel must be to count as paper. On the strata bench (OpenCV 5.1) windows of 11
+#: and 15 px read the same strongly burnt white markers within 2 per seed (3 seeds), 11 from
+#: fewer quads (1674 against 2351 on seed 1); a constant of 8 read one more there, and one more
+#: false id of the survey's, from twice the quads; 22 read two fewer
+PAPER_WINDOW_PX = 11
+PAPER_CONSTANT = 15
+#: sides (px) of the paper blobs outlined: a 3x3 marker of 9 px with a 1-cell quiet zone spans
+#: 12 px, and the blob pass's bound is kept at the top
+PAPER_MIN_PX, PAPER_MAX_PX = 12, BLOB_MAX_PX
+#: ground kept around a region's ink for the paper pass, pixels: the ink box holds the paper
+#: next to the ink already (the region test's reach). Of the 79 markers the pass found on the
+#: strata bench (3 seeds) with the blob pass's padding of 19 px, 5 were lost at 8 px, 1 at 12
+#: and none at 16 (4 of seed 1's 22 at 4 px); 12 thresholds two thirds of the pixels 19 does
+PAPER_PAD_PX = 12
+
+
+def paper_quads(gray: np.ndarray, regions: Sequence[Tuple[int, int, int, int]],
+                known: Sequence[np.ndarray] = ()) -> List[np.ndarray]:
+    """Outlines (4 corners, full-resolution pixels) of the paper of prints: in each print region
+    not :func:`_explained` by a ``known`` marker, the light blobs of an adaptive threshold
+    (:data:`PAPER_WINDOW_PX`, :data:`PAPER_CONSTANT`) whose convex hull simplifies to 4 convex
+    corners. A stone on the quiet zone cuts into the paper's blob, not into its hull."""
+    found = _Known(known)
+    height, width = gray.shape
+    quads = []
+    for box in regions:
+        if _explained(box, found):
+            continue
+        ink = _ink_box(box, gray.shape)
+        c0, r0 = max(ink[0] - PAPER_PAD_PX, 0), max(ink[1] - PAPER_PAD_PX, 0)
+        c1, r1 = min(ink[2] + PAPER_PAD_PX, width), min(ink[3] + PAPER_PAD_PX, height)
+        light = cv2.adaptiveThreshold(gray[r0:r1, c0:c1], 1, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY,
+                                      PAPER_WINDOW_PX, -PAPER_CONSTANT)
+        contours, _ = cv2.findContours(light, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        for contour in contours:
+            _, _, w, h = cv2.boundingRect(contour)
+            if not (PAPER_MIN_PX <= max(w, h) <= PAPER_MAX_PX and max(w, h) <= 2 * min(w, h)):
+                continue
+            hull = cv2.convexHull(contour)
+            if cv2.contourArea(hull) < 0.25 * w * h:  # a turned square covers half its box, a sliver less
+                continue
+            corners = cv2.approxPolyDP(hull, 0.04 * cv2.arcLength(hull, True), True)
+            if len(corners) == 4 and cv2.isContourConvex(corners):
+                quads.append(corners.reshape(4, 2).astype(np.float64) + (c0, r0))
+    return quads
+
+
 def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDetection],
                rejected: Sequence[np.ndarray], image: str = "") -> List[MarkerDetection]:
     """Markers the first pass missed, measured; see the module text.
@@ -555,6 +609,10 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
     for quad, marker_id in upsampled_reads(gray, detector.aruco, regions, known.quads):
         if not known.near(quad):
             accept(quad, marker_id)
+    quads = [q for q in paper_quads(gray, regions, known.quads) if not known.near(q)]
+    for quad, read in zip(quads, read_quads(gray, quads, dictionary, border_bits)):
+        if read is not None and not known.near(quad):
+            accept(*read)
     if new:
         logger.debug("%s: second look found %d more markers", image or "image", len(new))
     return new

@@ -114,9 +114,10 @@ def test_sample_flight_every_visible_marker_found_only_with_the_second_look(samp
     assert missed_without >= 3
 
 
-def _scene(seed, *, stones=False, lookalikes=0, n_markers=6, side_px=(22, 34), blur_sigma=0.6):
-    """A nadir photo of grey and white 3x3 markers, optionally stones on their quiet zones and
-    look-alikes of every kind on the ground."""
+def _scene(seed, *, stones=False, lookalikes=0, n_markers=6, side_px=(22, 34), blur_sigma=0.6, grey_prints=True,
+           sun_burn=0.0):
+    """A nadir photo of grey and white 3x3 markers (white only without ``grey_prints``),
+    optionally stones on their quiet zones and look-alikes of every kind on the ground."""
     from find_gcp.synthetic.camera import Camera
     from find_gcp.synthetic.clutter import LOOKALIKE_KINDS, Stone, random_lookalike
     from find_gcp.synthetic.markers import MarkerSpec
@@ -129,7 +130,7 @@ def _scene(seed, *, stones=False, lookalikes=0, n_markers=6, side_px=(22, 34), b
     for k in range(n_markers):
         side = float(rng.uniform(*side_px)) * gsd
         x, y = -15 + (k % 3) * 15, -7 + (k // 3) * 14
-        grey = k % 2 == 0
+        grey = grey_prints and k % 2 == 0
         spec = MarkerSpec(k, x, y, side_m=side, rotation_deg=float(rng.uniform(0, 360)), dictionary="DICT_3X3_32",
                           white=95.0 if grey else 235.0, quiet_zone_cells=2.0 if grey else 1.0)
         specs.append(spec)
@@ -143,7 +144,7 @@ def _scene(seed, *, stones=False, lookalikes=0, n_markers=6, side_px=(22, 34), b
         fakes.append(random_lookalike(rng, x, y, float(rng.uniform(*side_px)) * gsd,
                                       kind=LOOKALIKE_KINDS[k % len(LOOKALIKE_KINDS)]))
     view = render_view(cam, specs, seed=seed, occluders=occluders, lookalikes=fakes,
-                       effects=Effects(blur_sigma=blur_sigma, noise_sigma=2.0, jpeg_quality=90))
+                       effects=Effects(blur_sigma=blur_sigma, noise_sigma=2.0, jpeg_quality=90, sun_burn=sun_burn))
     return cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY), view
 
 
@@ -167,6 +168,30 @@ def test_stones_on_the_quiet_zone_do_not_hide_markers():
         missed_plain += len(view.visible_markers()) - len(_matches(plain.detect(gray).detections, view)[0])
     assert found == total, (found, total)
     assert missed_plain >= 8  # the stones do break OpenCV's quads
+
+
+def test_burnt_white_prints_with_a_stone_across_the_quiet_zone_are_found_by_their_paper(monkeypatch):
+    # the stone joins the black square to the ground, which the blob pass calls dark next to the
+    # glaring paper: no dark blob ends at the quiet zone, but the paper's hull still outlines it
+    drone = Detector(build_config(dictionary=99))
+    scenes = [_scene(seed, stones=True, side_px=(11, 16), grey_prints=False, sun_burn=0.8) for seed in range(1, 9)]
+
+    def found():
+        right = 0
+        for gray, view in scenes:
+            truth = {m.marker_id: m.centre for m in view.visible_markers()}
+            for d in drone.detect(gray).detections:
+                assert d.marker_id in truth  # no wrong id
+                error = np.hypot(d.col - truth[d.marker_id][0], d.row - truth[d.marker_id][1])
+                assert error < 0.3, (d.marker_id, error)
+                right += 1
+        return right
+
+    with_paper = found()
+    monkeypatch.setattr(second_look, "paper_quads", lambda *args, **kwargs: [])
+    without = found()
+    total = sum(len(view.visible_markers()) for _, view in scenes)
+    assert with_paper >= without + 8 and with_paper >= total - 4, (with_paper, without, total)
 
 
 def test_lookalikes_give_no_ids_but_do_without_the_bars():
