@@ -109,6 +109,8 @@ GROW_MAX_SIDE_PX = 24.0
 
 
 Read = Tuple[np.ndarray, int]
+#: (c0, r0, c1, r1) of a region of the photo, full-resolution pixels
+Box = Tuple[int, int, int, int]
 
 
 def read_quad(gray: np.ndarray, quad: np.ndarray, dictionary: str, border_bits: int) -> Optional[Read]:
@@ -254,7 +256,7 @@ MAX_INK_RATIO = 0.35
 
 
 def marker_blobs(gray: np.ndarray, known: Sequence[np.ndarray] = (), half: Optional[np.ndarray] = None,
-                 regions: Optional[Sequence[Tuple[int, int, int, int]]] = None) -> List[np.ndarray]:
+                 regions: Optional[Sequence[Box]] = None) -> List[np.ndarray]:
     """Outlines (contours, full-resolution pixels) of dark blobs that hold light holes: markers,
     whole or merged with whatever touches them (a stone on the quiet zone), found without any
     quad test.
@@ -267,7 +269,7 @@ def marker_blobs(gray: np.ndarray, known: Sequence[np.ndarray] = (), half: Optio
     texture rarely has such holes at a marker's scale, so only a few blobs reach Python.
 
     ``known`` are the corners of markers found already: a region that holds nothing but one of
-    them and its quiet zone (:func:`_explained`) is not thresholded again. ``half`` (the photo
+    them and its quiet zone (:func:`_unexplained`) is not thresholded again. ``half`` (the photo
     at half resolution) and ``regions`` (:func:`_print_regions`) are computed when not given.
     """
     if min(gray.shape) < BLOB_MIN_PX:  # no marker fits (and a 1-pixel photo has no half)
@@ -275,10 +277,7 @@ def marker_blobs(gray: np.ndarray, known: Sequence[np.ndarray] = (), half: Optio
     half = half if half is not None else _half(gray)
     regions = regions if regions is not None else _print_regions(half)
     outlines = []
-    found = _Known(known)
-    for c0, r0, c1, r1 in regions:
-        if _explained((c0, r0, c1, r1), found):
-            continue
+    for c0, r0, c1, r1 in _unexplained(regions, known):
         for outline in _blobs(gray[r0:r1, c0:c1], 1.0, BLOB_MIN_PX):
             outlines.append(outline + (c0, r0))
         if _span(_ink_box((c0, r0, c1, r1), gray.shape)) < 2 * HALF_MIN_PX - HALF_SLACK_PX:
@@ -302,7 +301,7 @@ EXPLAINED_REACH = 0.9
 HALF_SLACK_PX = 8
 
 
-def _ink_box(box: Tuple[int, int, int, int], shape: Tuple[int, int]) -> Tuple[int, int, int, int]:
+def _ink_box(box: Box, shape: Tuple[int, int]) -> Box:
     """The box of the ink a print region was drawn around: ``box`` without the padding of
     :func:`_print_regions` (where the photo's edge clipped that padding, none is taken off)."""
     pad = REGION_PAD
@@ -311,7 +310,7 @@ def _ink_box(box: Tuple[int, int, int, int], shape: Tuple[int, int]) -> Tuple[in
             box[2] - (pad if box[2] < width else 0), box[3] - (pad if box[3] < height else 0))
 
 
-def _span(box: Tuple[int, int, int, int]) -> int:
+def _span(box: Box) -> int:
     return max(box[2] - box[0], box[3] - box[1])
 
 
@@ -319,15 +318,26 @@ def _half(gray: np.ndarray) -> np.ndarray:
     return cv2.resize(gray, (gray.shape[1] // 2, gray.shape[0] // 2), interpolation=cv2.INTER_AREA)
 
 
-def _explained(box: Tuple[int, int, int, int], found: _Known) -> bool:
-    """True when the print region ``box`` (c0, r0, c1, r1, padded by :func:`_print_regions`)
-    lies around one marker ``found`` already (:data:`EXPLAINED_REACH`)."""
-    centres, sides = found.centres, found.sides
-    pad = REGION_PAD
-    lo = np.array([box[0] + pad, box[1] + pad], dtype=np.float64)
-    hi = np.array([box[2] - pad, box[3] - pad], dtype=np.float64)
-    reach = (EXPLAINED_REACH * sides + REGION_KERNEL + 2)[:, None]
-    return bool(np.any(np.all((centres - reach <= lo) & (hi <= centres + reach), axis=1)))
+def _unexplained(regions: Sequence[Box], known: Sequence[np.ndarray]) -> List[Box]:
+    """The print regions (c0, r0, c1, r1, padded by :func:`_print_regions`) that do not lie around
+    one marker of ``known`` already (:data:`EXPLAINED_REACH`), all tested at once."""
+    found = _Known(known)
+    if not len(regions) or not len(found.quads):
+        return list(regions)
+    boxes = np.asarray(regions, dtype=np.float64)
+    lo, hi = boxes[:, None, :2] + REGION_PAD, boxes[:, None, 2:] - REGION_PAD  # (regions, 1, 2)
+    centres = found.centres[None]  # (1, markers, 2)
+    reach = (EXPLAINED_REACH * found.sides + REGION_KERNEL + 2)[None, :, None]
+    explained = np.any(np.all((centres - reach <= lo) & (hi <= centres + reach), axis=2), axis=1)
+    return [box for box, inside in zip(regions, explained.tolist()) if not inside]
+
+
+def _around_ink(box: Box, shape: Tuple[int, int], margin: int) -> Box:
+    """The ink a print region was drawn around (:func:`_ink_box`) with ``margin`` pixels of
+    ground, clipped to the photo."""
+    ink = _ink_box(box, shape)
+    height, width = shape
+    return max(ink[0] - margin, 0), max(ink[1] - margin, 0), min(ink[2] + margin, width), min(ink[3] + margin, height)
 
 
 #: padding (full-resolution pixels) :func:`_print_regions` adds around the ink of each region:
@@ -335,7 +345,7 @@ def _explained(box: Tuple[int, int, int, int], found: _Known) -> bool:
 REGION_PAD = BLOB_WINDOW_PX + 4
 
 
-def _print_regions(half: np.ndarray) -> List[Tuple[int, int, int, int]]:
+def _print_regions(half: np.ndarray) -> List[Box]:
     """Full-resolution boxes (c0, r0, c1, r1) around every place where ink meets paper, found at
     half resolution: the neighbourhood's darkest pixel is at most :data:`MAX_INK_RATIO` of its
     brightest, and they are :data:`MIN_BLOB_CONTRAST` apart. Most ground has neither, so the
@@ -459,7 +469,7 @@ TILE_BORDER = 4
 MOSAIC_WIDTH = 1024
 
 
-def upsampled_reads(gray: np.ndarray, aruco: "cv2.aruco.ArucoDetector", regions: Sequence[Tuple[int, int, int, int]],
+def upsampled_reads(gray: np.ndarray, aruco: "cv2.aruco.ArucoDetector", regions: Sequence[Box],
                     known: Sequence[np.ndarray] = ()) -> List[Read]:
     """OpenCV's reads of small print regions upsampled :data:`UPSAMPLE` x: (corners in
     full-resolution pixels, in the marker's own order, id) each.
@@ -467,22 +477,15 @@ def upsampled_reads(gray: np.ndarray, aruco: "cv2.aruco.ArucoDetector", regions:
     OpenCV traces a marker of 9-16 px as a contour of a few dozen pixels, and its polygon
     approximation often does not come out as 4 corners, or its cells are sampled from 2-3
     pixels; upsampled, the same marker is a clean quad. The regions
-    (:data:`UPSAMPLE_REGION_PX`, not :func:`_explained` by ``known`` markers) are cut out with
+    (:data:`UPSAMPLE_REGION_PX`, :func:`_unexplained` by the ``known`` markers) are cut out with
     :data:`UPSAMPLE_MARGIN_PX` of ground, upsampled and packed into one mosaic, so that
     ``aruco`` (the first pass's detector, same settings) runs once.
     """
-    height, width = gray.shape
-    margin = UPSAMPLE_MARGIN_PX
-    found = _Known(known)
     lo, hi = UPSAMPLE_REGION_PX
     tiles = []
-    for box in regions:
-        if _explained(box, found):
-            continue
-        ink = _ink_box(box, gray.shape)
-        c0, r0 = max(ink[0] - margin, 0), max(ink[1] - margin, 0)
-        c1, r1 = min(ink[2] + margin, width), min(ink[3] + margin, height)
-        if lo <= _span(ink) < hi:
+    for box in _unexplained(regions, known):
+        if lo <= _span(_ink_box(box, gray.shape)) < hi:
+            c0, r0, c1, r1 = _around_ink(box, gray.shape, UPSAMPLE_MARGIN_PX)
             up = cv2.resize(gray[r0:r1, c0:c1], None, fx=UPSAMPLE, fy=UPSAMPLE, interpolation=cv2.INTER_CUBIC)
             tiles.append(((c0, r0), cv2.copyMakeBorder(up, *(TILE_BORDER,) * 4, cv2.BORDER_REPLICATE)))
     if not tiles:
@@ -529,21 +532,15 @@ PAPER_MIN_PX, PAPER_MAX_PX = 12, BLOB_MAX_PX
 PAPER_PAD_PX = 12
 
 
-def paper_quads(gray: np.ndarray, regions: Sequence[Tuple[int, int, int, int]],
+def paper_quads(gray: np.ndarray, regions: Sequence[Box],
                 known: Sequence[np.ndarray] = ()) -> List[np.ndarray]:
     """Outlines (4 corners, full-resolution pixels) of the paper of prints: in each print region
-    not :func:`_explained` by a ``known`` marker, the light blobs of an adaptive threshold
+    not explained by a ``known`` marker (:func:`_unexplained`), the light blobs of an adaptive threshold
     (:data:`PAPER_WINDOW_PX`, :data:`PAPER_CONSTANT`) whose convex hull simplifies to 4 convex
     corners. A stone on the quiet zone cuts into the paper's blob, not into its hull."""
-    found = _Known(known)
-    height, width = gray.shape
     quads = []
-    for box in regions:
-        if _explained(box, found):
-            continue
-        ink = _ink_box(box, gray.shape)
-        c0, r0 = max(ink[0] - PAPER_PAD_PX, 0), max(ink[1] - PAPER_PAD_PX, 0)
-        c1, r1 = min(ink[2] + PAPER_PAD_PX, width), min(ink[3] + PAPER_PAD_PX, height)
+    for box in _unexplained(regions, known):
+        c0, r0, c1, r1 = _around_ink(box, gray.shape, PAPER_PAD_PX)
         light = cv2.adaptiveThreshold(gray[r0:r1, c0:c1], 1, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY,
                                       PAPER_WINDOW_PX, -PAPER_CONSTANT)
         contours, _ = cv2.findContours(light, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
