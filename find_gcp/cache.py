@@ -37,8 +37,9 @@ logger = logging.getLogger(__name__)
 #: bump when the line layout or the meaning of a cached result changes, or when the detector
 #: reports something else for the same photo and settings (3: spot-like ids, shadowed
 #: re-alignment, the tone term and the finer template blur; 4: the second look's upsampled pass;
-#: 5: a shadow's edge tried on clean reads too; 6: unread quads read again grown; 7: the paper pass)
-CACHE_VERSION = 7
+#: 5: a shadow's edge tried on clean reads too; 6: unread quads read again grown; 7: the paper pass;
+#: 8: the quarter-resolution blob pass)
+CACHE_VERSION = 8
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]

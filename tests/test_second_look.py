@@ -115,9 +115,11 @@ def test_sample_flight_every_visible_marker_found_only_with_the_second_look(samp
 
 
 def _scene(seed, *, stones=False, lookalikes=0, n_markers=6, side_px=(22, 34), blur_sigma=0.6, grey_prints=True,
-           sun_burn=0.0):
+           sun_burn=0.0, big_stones=False):
     """A nadir photo of grey and white 3x3 markers (white only without ``grey_prints``),
-    optionally stones on their quiet zones and look-alikes of every kind on the ground."""
+    optionally stones on their quiet zones and look-alikes of every kind on the ground.
+    ``big_stones``: each stone dark and 2.4 cells in radius, out across the quiet zone from the
+    middle of one edge and a tenth of a cell into the black border, like the strata bench's."""
     from find_gcp.synthetic.camera import Camera
     from find_gcp.synthetic.clutter import LOOKALIKE_KINDS, Stone, random_lookalike
     from find_gcp.synthetic.markers import MarkerSpec
@@ -134,7 +136,14 @@ def _scene(seed, *, stones=False, lookalikes=0, n_markers=6, side_px=(22, 34), b
         spec = MarkerSpec(k, x, y, side_m=side, rotation_deg=float(rng.uniform(0, 360)), dictionary="DICT_3X3_32",
                           white=95.0 if grey else 235.0, quiet_zone_cells=2.0 if grey else 1.0)
         specs.append(spec)
-        if stones:
+        if stones and big_stones:
+            n, radius = spec.n_cells, 2.4
+            edge, out = [((n / 2, 0), (0, -1)), ((n, n / 2), (1, 0)), ((n / 2, n), (0, 1)), ((0, n / 2), (-1, 0))][k % 4]
+            p0, p1 = spec.local_to_world([edge[0], edge[0] + out[0]], [edge[1], edge[1] + out[1]])[:, :2]
+            centre = p0 + (p1 - p0) * (radius - 0.1)  # p1 - p0 is one cell outwards
+            occluders.append(Stone(float(centre[0]), float(centre[1]), radius_m=radius * spec.cell_m, grey=30.0,
+                                   roughness=0.0, seed=k))
+        elif stones:
             # a stone on the quiet zone, touching the black border, on one side
             a = rng.uniform(0, 2 * np.pi)
             r = side / 2 + side / 5 * (1.0 if not grey else 1.5)
@@ -192,6 +201,27 @@ def test_burnt_white_prints_with_a_stone_across_the_quiet_zone_are_found_by_thei
     without = found()
     total = sum(len(view.visible_markers()) for _, view in scenes)
     assert with_paper >= without + 8 and with_paper >= total - 4, (with_paper, without, total)
+
+
+def test_large_prints_with_a_big_stone_on_the_quiet_zone_are_found_at_quarter_resolution(monkeypatch):
+    # 42-58 px grey prints, blurred: at half resolution the threshold window lies inside the
+    # black square, only its rim reads dark, and the stone breaks the rim open
+    drone = Detector(build_config(dictionary=99))
+    scenes = [_scene(seed, stones=True, big_stones=True, side_px=(42, 58), blur_sigma=1.2) for seed in range(1, 13)]
+
+    def found():
+        right = 0
+        for gray, view in scenes:
+            good, false = _matches(drone.detect(gray).detections, view)
+            assert not false
+            right += len(good)
+        return right
+
+    with_quarter = found()
+    monkeypatch.setattr(second_look, "QUARTER_MIN_PX", 10 ** 6)
+    without = found()
+    total = sum(len(view.visible_markers()) for _, view in scenes)
+    assert with_quarter == total and without <= total - 3, (with_quarter, without, total)
 
 
 def test_lookalikes_give_no_ids_but_do_without_the_bars():
