@@ -30,7 +30,7 @@ import numpy as np
 
 from . import dictionaries
 from .errors import ConfigError
-from .refine import align_marker
+from .refine import _shadow_steps, align_marker
 from .types import ImageResult, MarkerDetection, Problem
 
 logger = logging.getLogger(__name__)
@@ -100,7 +100,8 @@ class DetectorConfig:
     #: centre (``find_gcp.refine``); replaces OpenCV's corner refinement
     align_template: Optional[bool] = None
     #: smallest decode margin (``decode_margin``) a read must clear to be reported, 0..1;
-    #: reads below it are dropped as possible misreads
+    #: reads below it are dropped as possible misreads, unless a shadow's edge across the print
+    #: explains it (``margin_in_shadow``)
     min_decode_margin: Optional[float] = None
     #: largest misfit of the worst data cell against the aligned template (fraction of the
     #: contrast) a read may have: a look-alike's light patch misses the cell grid somewhere, a
@@ -449,6 +450,62 @@ def cell_levels(gray: np.ndarray, corners: np.ndarray, expected: np.ndarray) -> 
     return float(np.clip(margins.min(), 0.0, 1.0)), w - b
 
 
+#: a shadow's edge must leave at most this fraction of the frame's misfit (the squared misfit of
+#: its cells against one black and one white level) for :func:`margin_in_shadow` to measure
+#: the cells in its light. On the strata bench (3 seeds, OpenCV 5.1) true shadow edges leave
+#: 0.00-0.16 of it; the bloom of burnt prints and look-alikes read as a survey id leave 0.3-0.9
+SHADOW_FRAME_RESIDUAL = 0.25
+
+
+def margin_in_shadow(gray: np.ndarray, corners: np.ndarray, expected: np.ndarray, border_bits: int = 1) -> float:
+    """The decode margin (:func:`cell_levels`) of a print that a shadow's straight soft edge
+    crosses, 0 when no such edge shows on its frame.
+
+    One threshold for the whole print calls a white cell in the shade black. So the light is
+    measured where the colours do not depend on the id: the frame, that is the black border
+    cells and a ring of cells just outside them (quiet zone, white), sampled like the cells.
+    Each of the alignment's shadow steps (``refine._shadow_steps``) is fitted to the frame as
+    a black and a white level in the light and in the shade; the best one counts when it
+    leaves at most :data:`SHADOW_FRAME_RESIDUAL` of the frame's misfit without a step. Each
+    cell's margin is then its distance from the threshold halfway between the black and white
+    levels the step gives at that cell, in units of half their difference.
+    """
+    n = expected.shape[0]
+    square = np.array([[0, 0], [n, 0], [n, n], [0, n]], dtype=np.float32)
+    H = cv2.getPerspectiveTransform(square, np.asarray(corners, dtype=np.float32).reshape(4, 2))
+    ring = np.array([[[-1, -1], [n + 1, -1], [n + 1, n + 1], [-1, n + 1]]], dtype=np.float64)
+    m = n + 2
+    values = sample_cells(gray, cv2.perspectiveTransform(ring, H)[0], m).ravel()
+    white = np.ones((m, m))
+    white[1:-1, 1:-1] = expected.astype(bool)
+    frame = np.ones((m, m), dtype=bool)
+    frame[1 + border_bits:m - 1 - border_bits, 1 + border_bits:m - 1 - border_bits] = False
+    white, frame = white.ravel(), frame.ravel()
+    y, e = values[frame], white[frame]
+    plain = np.stack([np.ones_like(e), e], axis=1)
+    level, *_ = np.linalg.lstsq(plain, y, rcond=None)
+    misfit = float(np.sum(np.square(plain @ level - y)))
+    # every step at once: [1, white, shade, white x shade] on the frame cells, one 4x4 system each
+    steps = _shadow_steps(m, m, float(m))
+    shade = steps[:, frame]  # (S, frame cells)
+    X = np.stack([np.broadcast_to(plain[:, 0], shade.shape), np.broadcast_to(e, shade.shape), shade, shade * e], axis=-1)
+    coef = np.linalg.solve(np.einsum("ski,skj->sij", X, X) + 1e-9 * np.eye(4), np.einsum("ski,k->si", X, y)[..., None])[..., 0]
+    left = np.sum(np.square(np.einsum("ski,si->sk", X, coef) - y), axis=1)
+    best = int(np.argmin(left))
+    if not left[best] <= SHADOW_FRAME_RESIDUAL * misfit:
+        return 0.0
+    a, b, c, g = coef[best]
+    step = steps[best]
+    black, white_level = a + c * step, a + b + (c + g) * step
+    half = (white_level - black) / 2
+    if not np.all(half > 1.0):
+        return 0.0
+    margins = np.where(white > 0, values - black - half, black + half - values) / half
+    inner = np.zeros((m, m), dtype=bool)
+    inner[1:-1, 1:-1] = True
+    return float(np.clip(margins[inner.ravel()].min(), 0.0, 1.0))
+
+
 def decode_margin(gray: np.ndarray, corners: np.ndarray, expected: np.ndarray) -> float:
     """How clearly every cell sits on its side of the black/white threshold, 0..1.
 
@@ -564,6 +621,8 @@ class Detector:
                 return None
         margin, contrast = cell_levels(gray, quad, expected)
         minimum = self.config.min_decode_margin or 0.0
+        if minimum > 0 and margin < minimum:  # unless a shadow's edge across the print is why
+            margin = max(margin, margin_in_shadow(gray, quad, expected, self.border_bits))
         if minimum > 0 and margin < minimum:
             logger.debug("%s: marker %d at (%.1f, %.1f) dropped: decode margin %.2f < %.2f", image or "image",
                          marker_id, *quad_centre(quad), margin, minimum)

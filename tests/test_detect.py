@@ -5,10 +5,12 @@ import numpy as np
 import pytest
 
 from find_gcp.api import detect_markers
-from find_gcp.detect import Detector, build_config, decode_margin, quad_centre, resolve_duplicates
+from find_gcp import detect
+from find_gcp.detect import (Detector, build_config, cell_levels, decode_margin, margin_in_shadow, quad_centre,
+                             resolve_duplicates)
 from find_gcp.dictionaries import marker_cells
 from find_gcp.synthetic.camera import Camera
-from find_gcp.synthetic.effects import Effects
+from find_gcp.synthetic.effects import Effects, Shadow
 from find_gcp.synthetic.markers import MarkerSpec
 from find_gcp.synthetic.scene import render_marker_patch, render_view
 from find_gcp.types import MarkerDetection
@@ -104,6 +106,47 @@ def test_score_drops_when_cells_are_ambiguous():
 
 def truth_corners(view):
     return view.markers[0].corners
+
+
+def _patches(shadow, sun_burn=0.0):
+    """28 px grey and white 3x3 prints of ids 0-15 at three turns, a shadow's edge through the
+    middle of each (along the same three directions) or none."""
+    for marker_id, angle, white in ((i, a, w) for i in range(16) for a in (20, 75, 130) for w in (95.0, 235.0)):
+        shadows = (Shadow(60.3, 59.1, angle, darkness=0.5, softness_px=2.0),) if shadow else ()
+        view = render_marker_patch(28, (60.3, 59.6), size=(120, 120), marker_id=marker_id, dictionary="DICT_3X3_32",
+                                   white=white, quiet_zone_cells=2.0 if white < 100 else 1.0, background=120.0,
+                                   rotation_deg=angle * 0.37 + 5,
+                                   effects=Effects(blur_sigma=0.8, noise_sigma=2, sun_burn=sun_burn, shadows=shadows))
+        yield marker_id, gray(view), view.markers[0]
+
+
+def test_margin_in_shadow_reads_the_cells_in_the_light_the_frame_shows():
+    short = rescued = 0
+    for marker_id, img, truth in _patches(shadow=True):
+        expected = marker_cells("DICT_3X3_32", marker_id, 1)
+        if cell_levels(img, np.asarray(truth.corners), expected)[0] < 0.05:  # one threshold fails it
+            short += 1
+            rescued += margin_in_shadow(img, np.asarray(truth.corners), expected) >= 0.05
+    assert short >= 8 and rescued == short, (short, rescued)
+    # no shadow, no step on the frame: nothing to rescue, even where sun burn bleeds the cells
+    for marker_id, img, truth in list(_patches(shadow=False)) + list(_patches(shadow=False, sun_burn=0.8)):
+        assert margin_in_shadow(img, np.asarray(truth.corners), marker_cells("DICT_3X3_32", marker_id, 1)) == 0.0
+
+
+def test_a_shadow_edge_across_the_print_costs_no_read(monkeypatch):
+    drone = Detector(build_config(dictionary=99))
+
+    def reads():
+        right = 0
+        for marker_id, img, truth in _patches(shadow=True):
+            for d in drone.detect(img).detections:
+                assert d.marker_id == marker_id  # never another id
+                right += centre_error(d, truth) < 1.0  # a shadow's edge still costs the centre some
+        return right
+
+    with_light = reads()
+    monkeypatch.setattr(detect, "margin_in_shadow", lambda *args, **kwargs: 0.0)
+    assert with_light >= reads() + 8  # of 96
 
 
 def test_marker_free_ground_gives_no_detections():
