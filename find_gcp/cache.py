@@ -38,8 +38,9 @@ logger = logging.getLogger(__name__)
 #: reports something else for the same photo and settings (3: spot-like ids, shadowed
 #: re-alignment, the tone term and the finer template blur; 4: the second look's upsampled pass;
 #: 5: a shadow's edge tried on clean reads too; 6: unread quads read again grown; 7: the paper pass;
-#: 8: the quarter-resolution blob pass; 9: the decode margin in a shadow's light)
-CACHE_VERSION = 9
+#: 8: the quarter-resolution blob pass; 9: the decode margin in a shadow's light;
+#: 10: the tighter misfit bar for reads under 12 px)
+CACHE_VERSION = 10
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]

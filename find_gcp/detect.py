@@ -107,7 +107,8 @@ class DetectorConfig:
     #: contrast) a read may have: a look-alike's light patch misses the cell grid somewhere, a
     #: true marker's cells fit (a shadow's edge across the print is allowed for, ``find_gcp.refine``).
     #: Ids whose white cells are one small clump (``dictionaries.spot_like``) get
-    #: :data:`SPOT_MISFIT_FACTOR` of it
+    #: :data:`SPOT_MISFIT_FACTOR` of it, reads with sides under :data:`SMALL_SIDE_PX`
+    #: :data:`SMALL_MISFIT_FACTOR` (the smaller share applies)
     max_cell_misfit: Optional[float] = None
     #: look again, locally, at quads OpenCV could not decode and at small dark blobs it did
     #: not see as quads (``find_gcp.second_look``)
@@ -143,6 +144,15 @@ _NON_ARUCO = ("dictionary", "preset")
 #: cells, ``dictionaries.spot_like``) may misfit: on the strata bench most false reads that
 #: survive the full bar are of these ids (a look-alike's light spot matches them)
 SPOT_MISFIT_FACTOR = 0.7
+#: reads whose sides are shorter than this (cells of under 2.4 px in the 3x3 set)...
+SMALL_SIDE_PX = 12.0
+#: ...may misfit by at most this share of ``max_cell_misfit`` (0.145 of the contrast at the
+#: default 0.22): with four pixels or so to a cell, a patch of printed texture fits some pattern
+#: about as well as a true marker's blurred cells do. Picked on the strata bench's seeds 2 and 3
+#: (most of their false reads were 10 px reads near the full bar), checked on seeds 4 and 5:
+#: over the four (640 photos) false reads with a survey id 8 -> 5, all false reads 17 -> 11,
+#: markers found 6873 -> 6858
+SMALL_MISFIT_FACTOR = 0.66
 
 #: find-gcp's own settings: validated and layered like the ArUco ones, never given to OpenCV
 OWN_SETTINGS = ("align_template", "min_decode_margin", "max_cell_misfit", "second_look")
@@ -593,12 +603,18 @@ class Detector:
     def expected_cells(self, marker_id: int) -> np.ndarray:
         return dictionaries.marker_cells(self.config.dictionary, marker_id, self.border_bits)
 
-    def misfit_bar(self, marker_id: int) -> Optional[float]:
-        """The largest worst-cell misfit a read of ``marker_id`` may have (None: no bar)."""
+    def misfit_bar(self, marker_id: int, side_px: float = math.inf) -> Optional[float]:
+        """The largest worst-cell misfit a read of ``marker_id`` with sides of ``side_px`` may
+        have (None: no bar)."""
         bar = self.config.max_cell_misfit
-        if bar is not None and dictionaries.spot_like(self.config.dictionary, marker_id):
-            return bar * SPOT_MISFIT_FACTOR
-        return bar
+        if bar is None:
+            return None
+        factor = 1.0
+        if dictionaries.spot_like(self.config.dictionary, marker_id):
+            factor = SPOT_MISFIT_FACTOR
+        if side_px < SMALL_SIDE_PX:
+            factor = min(factor, SMALL_MISFIT_FACTOR)
+        return bar * factor
 
     def measure(self, gray: np.ndarray, quad: np.ndarray, marker_id: int, image: str = "",
                 require_fit: Optional[float] = None) -> Optional[MarkerDetection]:
@@ -607,7 +623,7 @@ class Detector:
         expected = self.expected_cells(marker_id)
         fit_residual = None
         if self.config.align_template or require_fit is not None:
-            misfit = self.misfit_bar(marker_id)
+            misfit = self.misfit_bar(marker_id, mean_side(quad))
             alignment = align_marker(gray, quad, expected, border_bits=self.border_bits,
                                      retry_corners=require_fit is None, misfit_bar=misfit, residual_bar=require_fit)
             quad = alignment.corners

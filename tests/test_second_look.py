@@ -9,7 +9,7 @@ import pytest
 
 from find_gcp.detect import Detector, build_config
 from find_gcp.images import read_gray
-from find_gcp import second_look
+from find_gcp import detect, second_look
 from find_gcp.second_look import _tried, read_quad
 from find_gcp.synthetic.effects import Effects
 from find_gcp.synthetic.scene import render_marker_patch
@@ -236,6 +236,32 @@ def test_lookalikes_give_no_ids_but_do_without_the_bars():
         false_loose += len(_matches(loose.detect(gray).detections, view)[1])
     assert false_strict == 0
     assert false_loose >= 3  # the look-alikes do read as ids: the bars are what stops them
+
+
+def test_small_reads_must_fit_closer_so_texture_of_their_size_reads_as_no_id(monkeypatch):
+    # 9.5-12 px markers beside twenty look-alikes of that size: at two pixels or so to a cell, a
+    # patch of texture fits some id about as well as a true marker's blurred cells, so reads under
+    # SMALL_SIDE_PX get SMALL_MISFIT_FACTOR of the misfit bar; no true marker may be lost by it
+    drone = Detector(build_config(dictionary=99))
+
+    def reads():
+        found = false = 0
+        for seed in range(16):
+            gray, view = _scene(seed, lookalikes=20, n_markers=6, side_px=(9.5, 12), blur_sigma=0.5)
+            truth = {m.marker_id: m.centre for m in view.visible_markers()}
+            for d in drone.detect(gray).detections:
+                c = truth.get(d.marker_id)
+                if c is not None and np.hypot(d.col - c[0], d.row - c[1]) < 2:
+                    found += 1
+                else:
+                    false += 1
+        return found, false
+
+    found, false = reads()
+    monkeypatch.setattr(detect, "SMALL_MISFIT_FACTOR", 1.0)
+    found_without, false_without = reads()
+    assert found == found_without == 96
+    assert false_without >= false + 4, (false, false_without)  # 7 -> 2 on OpenCV 5.1, 9 -> 4 on 4.8
 
 
 def test_a_failed_read_is_not_aligned_again_from_nearly_the_same_quad():
