@@ -30,7 +30,7 @@ import numpy as np
 
 from . import dictionaries
 from .errors import ConfigError
-from .refine import _shadow_steps, align_marker
+from .refine import align_marker, shadow_steps
 from .types import ImageResult, MarkerDetection, Problem
 
 logger = logging.getLogger(__name__)
@@ -474,7 +474,7 @@ def margin_in_shadow(gray: np.ndarray, corners: np.ndarray, expected: np.ndarray
     One threshold for the whole print calls a white cell in the shade black. So the light is
     measured where the colours do not depend on the id: the frame, that is the black border
     cells and a ring of cells just outside them (quiet zone, white), sampled like the cells.
-    Each of the alignment's shadow steps (``refine._shadow_steps``) is fitted to the frame as
+    Each of the alignment's shadow steps (``refine.shadow_steps``) is fitted to the frame as
     a black and a white level in the light and in the shade; the best one counts when it
     leaves at most :data:`SHADOW_FRAME_RESIDUAL` of the frame's misfit without a step. Each
     cell's margin is then its distance from the threshold halfway between the black and white
@@ -496,7 +496,7 @@ def margin_in_shadow(gray: np.ndarray, corners: np.ndarray, expected: np.ndarray
     level, *_ = np.linalg.lstsq(plain, y, rcond=None)
     misfit = float(np.sum(np.square(plain @ level - y)))
     # every step at once: [1, white, shade, white x shade] on the frame cells, one 4x4 system each
-    steps = _shadow_steps(m, m, float(m))
+    steps = shadow_steps(m, m, float(m))
     shade = steps[:, frame]  # (S, frame cells)
     X = np.stack([np.broadcast_to(plain[:, 0], shade.shape), np.broadcast_to(e, shade.shape), shade, shade * e], axis=-1)
     coef = np.linalg.solve(np.einsum("ski,skj->sij", X, X) + 1e-9 * np.eye(4), np.einsum("ski,k->si", X, y)[..., None])[..., 0]

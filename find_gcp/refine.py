@@ -234,7 +234,7 @@ def _worst_cell(resid: np.ndarray, use: np.ndarray, data: Optional[np.ndarray]) 
 
 
 @lru_cache(maxsize=64)
-def _shadow_steps(h: int, w: int, n_cells: float) -> np.ndarray:
+def shadow_steps(h: int, w: int, n_cells: float) -> np.ndarray:
     """Soft straight light steps across the template (a pole's or a person's shadow edge), about
     a cell wide, at 8 directions and 7 offsets: (56, h * w)."""
     _, gx, gy = _light_basis(h, w)
@@ -252,7 +252,7 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
                       ) -> Tuple[float, float, Optional[np.ndarray]]:
     """(worst data cell's misfit, RMS misfit, the fitted print as the photo shows it) when the
     light may also step across the print along a straight, soft edge (a pole's or a person's
-    shadow), for the step of :func:`_shadow_steps` that leaves the smallest worst cell; all
+    shadow), for the step of :func:`shadow_steps` that leaves the smallest worst cell; all
     steps are fitted at once (normal equations, one 8x8 system per step). ``design``: the
     template's :func:`_design`, when cached (its light and template x light columns are the
     model's without the step)."""
@@ -268,7 +268,7 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
     y = warped.ravel()[use].astype(np.float64)
     basis = (design if design is not None else _design(template))[0]
     tt, light = basis[:, 3], basis[:, :3].T  # the template (1 x it) and the light factors (3, h * w)
-    all_steps = _shadow_steps(h, w, n + 2 * QUIET_CELLS)  # (S, h * w)
+    all_steps = shadow_steps(h, w, n + 2 * QUIET_CELLS)  # (S, h * w)
     # Normal equations of [light (3), template x light (3), step, template x step] for every
     # step at once: the 6x6 block without the step is shared, the rest are matrix products.
     F = basis[use, :6].T  # (6, N)
