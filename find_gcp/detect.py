@@ -147,7 +147,7 @@ SPOT_MISFIT_FACTOR = 0.7
 #: reads whose sides are shorter than this (cells of under 2.4 px in the 3x3 set)...
 SMALL_SIDE_PX = 12.0
 #: ...may misfit by at most this share of ``max_cell_misfit`` (0.145 of the contrast at the
-#: default 0.22): with four pixels or so to a cell, a patch of printed texture fits some pattern
+#: default 0.22): with two pixels or so across a cell, a patch of printed texture fits some pattern
 #: about as well as a true marker's blurred cells do. Picked on the strata bench's seeds 2 and 3
 #: (most of their false reads were 10 px reads near the full bar), checked on seeds 4 and 5:
 #: over the four (640 photos) false reads with a survey id 8 -> 5, all false reads 17 -> 11,
