@@ -115,11 +115,16 @@ def format_summary(doc: Dict[str, Any], has_points: bool = True) -> List[str]:
         for label, g in doc["gcps"].items():
             low = " (below ODM's minimum of 3)" if label in doc["gcps_below_odm_minimum"] else ""
             lines.append(f"  {label}: {g['count']} image(s){low}")
-        if doc["gcps_not_found"]:
-            lines.append(f"find-gcp: GCPs not found in any photo: {', '.join(doc['gcps_not_found'])}")
+        far = doc.get("far_reads", {})
+        # a GCP whose every read the position check left out was found, just not written
+        unseen = [label for label in doc["gcps_not_found"] if label not in far]
+        only_far = [label for label in doc["gcps_not_found"] if label in far]
+        if unseen:
+            lines.append(f"find-gcp: GCPs not found in any photo: {', '.join(unseen)}")
+        if only_far:
+            lines.append(f"find-gcp: GCPs read only in photos taken too far from them, not written: {', '.join(only_far)}")
         if doc["unknown_ids"]:
             lines.append(f"find-gcp: ids without coordinates (not written): {', '.join(map(str, doc['unknown_ids']))}")
-        far = doc.get("far_reads", {})
         if far:
             lines.append(f"find-gcp: {sum(len(v) for v in far.values())} read(s) of GCP(s) {', '.join(far)} left out: the "
                          "photos were taken too far from the GCP to show it (warnings above; --no-position-check "

@@ -209,6 +209,27 @@ def test_the_check_is_switched_off_from_the_command_line_and_the_job_file(flight
         load_job(job)
 
 
+def test_a_gcp_read_only_in_far_photos_is_reported_as_read_not_as_unseen(flight, tmp_path, capsys):
+    root, truth = flight
+    photos, name = _with_moved_photo(flight, tmp_path)
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    shutil.copy(photos / name, alone / name)
+    shutil.copy(root / "gcp.txt", tmp_path / "gcp.txt")
+    main(["detect", str(alone), "-d", "DICT_4X4_100", "-t", "ODM", "-i", str(tmp_path / "gcp.txt"), "--epsg", str(EPSG),
+          "--no-cache", "-o", str(tmp_path / "gcp_list.txt"), "--summary", str(tmp_path / "summary.json")])
+    doc = json.loads((tmp_path / "summary.json").read_text())
+    assert doc["far_reads"] and set(doc["far_reads"]) <= set(doc["gcps_not_found"])  # every read was left out
+    far = [label for label in doc["gcps_not_found"] if label in doc["far_reads"]]
+    err = capsys.readouterr().err
+    assert f"read only in photos taken too far from them, not written: {', '.join(far)}" in err
+    unseen = [label for label in doc["gcps_not_found"] if label not in far]
+    if unseen:
+        assert f"not found in any photo: {', '.join(unseen)}" in err
+    else:
+        assert "not found in any photo" not in err
+
+
 def test_far_means_far_beyond_the_flight(flight):
     # the flight's own photos are within a footprint of their GCPs: far from the reach
     root, truth = flight
