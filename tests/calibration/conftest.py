@@ -6,7 +6,6 @@ import os
 import sys
 
 import cv2
-import numpy as np
 import pytest
 
 sys.path.insert(0, os.path.dirname(__file__))
