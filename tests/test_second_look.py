@@ -243,11 +243,11 @@ def test_small_reads_must_fit_closer_so_texture_of_their_size_reads_as_no_id(mon
     # patch of texture fits some id about as well as a true marker's blurred cells, so reads under
     # SMALL_SIDE_PX get SMALL_MISFIT_FACTOR of the misfit bar; no true marker may be lost by it
     drone = Detector(build_config(dictionary=99))
+    scenes = [_scene(seed, lookalikes=20, n_markers=6, side_px=(9.5, 12), blur_sigma=0.5) for seed in range(16)]
 
     def reads():
         found = false = 0
-        for seed in range(16):
-            gray, view = _scene(seed, lookalikes=20, n_markers=6, side_px=(9.5, 12), blur_sigma=0.5)
+        for gray, view in scenes:
             truth = {m.marker_id: m.centre for m in view.visible_markers()}
             for d in drone.detect(gray).detections:
                 c = truth.get(d.marker_id)
