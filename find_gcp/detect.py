@@ -113,6 +113,10 @@ class DetectorConfig:
     #: look again, locally, at quads OpenCV could not decode and at small dark blobs it did
     #: not see as quads (``find_gcp.second_look``)
     second_look: Optional[bool] = None
+    #: the template search of the second look (``find_gcp.search``: prints no threshold decodes,
+    #: sun-burnt and blurred): its best id must misfit by at most this share of the runner-up's,
+    #: 0..1, the margin that stands in for the decode margin there; None or 0 = no search
+    template_search_ratio: Optional[float] = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "dictionary", dictionaries.resolve_name(self.dictionary))
@@ -155,7 +159,7 @@ SMALL_SIDE_PX = 12.0
 SMALL_MISFIT_FACTOR = 0.66
 
 #: find-gcp's own settings: validated and layered like the ArUco ones, never given to OpenCV
-OWN_SETTINGS = ("align_template", "min_decode_margin", "max_cell_misfit", "second_look")
+OWN_SETTINGS = ("align_template", "min_decode_margin", "max_cell_misfit", "second_look", "template_search_ratio")
 
 
 def aruco_fields() -> Tuple[dataclasses.Field, ...]:
@@ -205,6 +209,9 @@ def _coerce(name: str, value: Any, source: str) -> Any:
         raise ConfigError(f"{label}: expected a margin between 0 and 1, got {value!r}")
     if name == "max_cell_misfit" and not float(value) > 0:
         raise ConfigError(f"{label}: expected a positive fraction of the contrast, got {value!r}")
+    if name == "template_search_ratio" and not 0 <= float(value) < 1:
+        raise ConfigError(f"{label}: expected a share of the runner-up's misfit, 0 (no search) up to below 1, "
+                          f"got {value!r}")
     if kind is int:
         if float(value) != int(value):
             raise ConfigError(f"{label}: expected a whole number, got {value!r}")
@@ -277,6 +284,13 @@ PRESETS: Dict[str, Dict[str, Any]] = {
         # markers OpenCV misses (small on bright ground, grey quiet zone merged with soil) or
         # cannot decode (burnt border, shadow edge) get a second look (find_gcp.second_look)
         "second_look": True,
+        # ...and prints whose cells no threshold reads (sun burn and blur) a template search, kept
+        # when the best id fits within 0.6 of the runner-up's misfit: picked on the burnt scenes of
+        # bench/detect_strata.py's seeds 2-3 (786 paper outlines, every id aligned at each: at 0.6
+        # the right id for 15 markers and no read anywhere else, at 0.7 21 and one false read),
+        # then over seeds 2-5 (640 photos, 160 without markers, OpenCV 5.1): markers found
+        # 6858 -> 6908, false reads unchanged (16)
+        "template_search_ratio": 0.6,
         # small markers have cells of 3-6 px: a larger window would reach across a cell and pull
         # the corner towards the next edge
         "corner_refinement_win_size": 3,
@@ -617,9 +631,11 @@ class Detector:
         return bar * factor
 
     def measure(self, gray: np.ndarray, quad: np.ndarray, marker_id: int, image: str = "",
-                require_fit: Optional[float] = None) -> Optional[MarkerDetection]:
+                require_fit: Optional[float] = None, check_margin: bool = True) -> Optional[MarkerDetection]:
         """Refine (if configured) and score one read; None when it fails the decode margin, or
-        when ``require_fit`` is given and the template does not align with at most that residual."""
+        when ``require_fit`` is given and the template does not align with at most that residual.
+        ``check_margin=False`` reports the decode margin without requiring it (the template
+        search, :mod:`find_gcp.search`, has its own)."""
         expected = self.expected_cells(marker_id)
         fit_residual = None
         if self.config.align_template or require_fit is not None:
@@ -639,7 +655,7 @@ class Detector:
         minimum = self.config.min_decode_margin or 0.0
         if minimum > 0 and margin < minimum:  # unless a shadow's edge across the print is why
             margin = max(margin, margin_in_shadow(gray, quad, expected, self.border_bits))
-        if minimum > 0 and margin < minimum:
+        if check_margin and minimum > 0 and margin < minimum:
             logger.debug("%s: marker %d at (%.1f, %.1f) dropped: decode margin %.2f < %.2f", image or "image",
                          marker_id, *quad_centre(quad), margin, minimum)
             return None

@@ -34,11 +34,15 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
    the blob pass's threshold calls dark next to the bright paper, so no blob ends at the quiet
    zone; the light blob of the paper still spans it, and its convex hull, simplified to 4
    corners, is the quiet zone's outline, read shrunk (:data:`SHRINK`) like a quad whose outer
-   ring reads light.
+   ring reads light;
+5. a paper outline that still holds no marker is searched with every id's template
+   (:func:`find_gcp.search.search_outline`): a burnt, blurred print whose cells no threshold
+   reads.
 
 A read from the second look counts only when the marker's template then aligns to the photo
 (``find_gcp.refine``, with the stone masked out) with a residual of at most
-:data:`MAX_FIT_RESIDUAL`, and it meets the same decode-margin bar as OpenCV's reads.
+:data:`MAX_FIT_RESIDUAL`, and it meets the same decode-margin bar as OpenCV's reads (the
+template search's reads their own template margin instead).
 """
 
 from __future__ import annotations
@@ -52,6 +56,7 @@ import numpy as np
 
 from . import dictionaries
 from .detect import mean_side, normalise_output, sample_cells_of
+from .search import search_outline
 from .types import MarkerDetection
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -624,6 +629,12 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
     for quad, read in zip(quads, read_quads(gray, quads, dictionary, border_bits)):
         if read is not None and not known.near(quad):
             accept(*read)
+    for quad in quads:  # what no threshold read there: the template search (find_gcp.search)
+        if not known.near(quad):
+            d = search_outline(gray, quad, detector, image)
+            if d is not None and not known.near(np.asarray(d.corners)):
+                new.append(d)
+                known.add(np.asarray(d.corners, dtype=np.float64))
     if new:
         logger.debug("%s: second look found %d more markers", image or "image", len(new))
     return new

@@ -134,7 +134,9 @@ def test_margin_in_shadow_reads_the_cells_in_the_light_the_frame_shows():
 
 
 def test_a_shadow_edge_across_the_print_costs_no_read(monkeypatch):
-    drone = Detector(build_config(dictionary=99))
+    # the template search needs no decode margin and finds some of these too: this is about
+    # the margin in a shadow's light alone
+    drone = Detector(build_config(dictionary=99, overrides={"templateSearchRatio": 0}))
 
     def reads():
         right = 0

@@ -301,13 +301,13 @@ def test_upsampled_reads_map_back_to_the_photos_pixels():
 
 def test_small_blurred_markers_are_found_upsampled(monkeypatch):
     # 9-13 px markers blurred by 1.1 px: OpenCV's polygons of them rarely come out as quads
-    drone = Detector(build_config(dictionary=99))
+    # the template search finds some of these too (from their paper): this is about the mosaic
+    drone = Detector(build_config(dictionary=99, overrides={"templateSearchRatio": 0}))
     counts = {}
+    upsampled_reads = second_look.upsampled_reads
     for upsampled in (False, True):
-        if not upsampled:
-            monkeypatch.setattr(second_look, "upsampled_reads", lambda *args, **kwargs: [])
-        else:
-            monkeypatch.undo()
+        monkeypatch.setattr(second_look, "upsampled_reads",
+                            upsampled_reads if upsampled else lambda *args, **kwargs: [])
         counts[upsampled] = 0
         for seed in (10, 12, 14, 18):
             gray, view = _scene(seed, n_markers=6, side_px=(9, 13), blur_sigma=1.1)

@@ -58,6 +58,9 @@ OWN_FLAGS = (
      "drop reads whose decode margin (0..1) is below this; guards the 3x3 set against misread ids"),
     ("--max-misfit", "maxCellMisfit", float,
      "drop reads whose worst data cell misfits the aligned marker by more than this fraction of the contrast"),
+    ("--search-ratio", "templateSearchRatio", float,
+     "template search of prints no threshold decodes: keep the best id when it misfits by at most this "
+     "share of the runner-up's (0: no search)"),
 )
 OWN_SWITCHES = (
     (("--no-align",), "alignTemplate", False, "keep OpenCV's corners: no template alignment (sub-pixel centres)"),

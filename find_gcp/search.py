@@ -1,0 +1,184 @@
+"""Template search: prints that no threshold decodes, matched against every id's template.
+
+Sun burn saturates a white print and its glare bleeds into the black cells; with some blur
+on top, a black cell between white ones comes out lighter than the threshold, so neither
+OpenCV nor :mod:`find_gcp.second_look` reads an id there, and without an id there is nothing
+to align. Yet the template of the right id, blurred and with the tone term of
+:mod:`find_gcp.refine` (which bends for the bloom), still fits such a print far better than
+any other id's does. So the paper outlines of prints that no marker explains are searched:
+
+1. every hypothesis (id and quarter turn, spot-like ids left out: a dark square with a light
+   spot fits them, :func:`find_gcp.dictionaries.spot_like`) is fitted at the outline shrunk to
+   the black square, all at once (one warp of the photo, one small least-squares fit each);
+2. the :data:`SEARCH_TOP` that fit best are aligned (:func:`find_gcp.refine.align_marker`);
+3. the best is kept only when it clears its misfit bar (``Detector.misfit_bar``) and its worst
+   cell misfits by at most ``DetectorConfig.template_search_ratio`` (``templateSearchRatio``,
+   0.6 in the drone preset) of the runner-up's: the template margin that stands in for the
+   decode margin, which such a print fails by construction.
+
+The read is then measured like any second-look read (``Detector.measure`` with the template
+fit required) except for the decode margin, which is reported as the cells show it (often 0).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from functools import lru_cache
+from typing import TYPE_CHECKING, Optional, Tuple
+
+import cv2
+import numpy as np
+
+from . import dictionaries
+from .detect import mean_side
+from .refine import MIN_PX_PER_CELL, PHOTO_BLUR_PX, QUIET_CELLS
+from .refine import _marker_to_template, _sharp_template, _template_masks, align_marker
+from .types import MarkerDetection
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .detect import Detector
+
+logger = logging.getLogger(__name__)
+
+#: hypotheses aligned after the joint fit at the rough outline
+SEARCH_TOP = 3
+#: a hypothesis is aligned only when its joint-fit misfit is within this factor of its bar
+SEARCH_REACH = 2.0
+#: ids searched, the first of the dictionary (4 turns each): the joint fit grows with them
+SEARCH_MAX_IDS = 100
+#: the quiet zone taken off a paper outline to start at the black square, cells: one, as on a
+#: white print (5 of 7 cells of a 3x3 marker); the alignment moves a corner up to a cell, which
+#: reaches a grey print's two
+QUIET_SHRINK_CELLS = 1.0
+
+
+@lru_cache(maxsize=16)
+def hypotheses(dictionary: str, border_bits: int) -> Tuple[Tuple[int, int, np.ndarray], ...]:
+    """(id, quarter turns, cells with border) of every id that is not spot-like, each turn."""
+    out = []
+    for marker_id in range(min(dictionaries.info(dictionary).n_markers, SEARCH_MAX_IDS)):
+        if dictionaries.spot_like(dictionary, marker_id):
+            continue
+        cells = dictionaries.marker_cells(dictionary, marker_id, border_bits)
+        for turn in range(4):
+            out.append((marker_id, turn, np.ascontiguousarray(np.rot90(cells, turn))))
+    return tuple(out)
+
+
+@lru_cache(maxsize=64)
+def _stack(dictionary: str, border_bits: int, p: int, blur_key: int) -> Tuple[np.ndarray, ...]:
+    """What :func:`joint_fit` needs of every hypothesis at ``p`` px per cell and one blur (sigma
+    in template px x 100), all read-only: the blurred templates ``T`` (H, h * w) and their
+    squares (the tone term), the normal matrices (H, 3, 3) of ``y = a + b T + c T**2``, and the
+    data cell of each template pixel as a one-hot (h * w, cells) with the cells' pixel counts."""
+    hyps = hypotheses(dictionary, border_bits)
+    n = hyps[0][2].shape[0]
+    sharp = np.dstack([_sharp_template(cells.tobytes(), n, p) for _, _, cells in hyps]).astype(np.float32)
+    sigma = blur_key / 100.0
+    if sigma > 0.05:  # OpenCV blurs at most 128 channels at once
+        sharp = np.dstack([cv2.GaussianBlur(sharp[..., k:k + 128], (0, 0), sigma).reshape(*sharp.shape[:2], -1)
+                           for k in range(0, sharp.shape[2], 128)])
+    T = sharp.reshape(-1, len(hyps)).T.astype(np.float64)
+    T2 = T * T
+    G = np.empty((len(hyps), 3, 3))
+    G[:, 0, 0] = T.shape[1]
+    G[:, 0, 1] = G[:, 1, 0] = T.sum(axis=1)
+    G[:, 0, 2] = G[:, 2, 0] = G[:, 1, 1] = T2.sum(axis=1)
+    G[:, 1, 2] = G[:, 2, 1] = (T2 * T).sum(axis=1)
+    G[:, 2, 2] = (T2 * T2).sum(axis=1)
+    G += 1e-9 * np.eye(3)
+    _, data = _template_masks(n, p, border_bits)
+    labels = data.ravel()
+    onehot = np.zeros((labels.size, int(labels.max()) + 1))
+    inside = labels >= 0
+    onehot[np.flatnonzero(inside), labels[inside]] = 1.0
+    counts = onehot.sum(axis=0)
+    out = (T, T2, G, onehot, counts)
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
+def joint_fit(gray: np.ndarray, square: np.ndarray, dictionary: str, border_bits: int) -> Optional[np.ndarray]:
+    """Worst data cell's misfit (fraction of the contrast) of every hypothesis at ``square``
+    (4 corners, the black square, as given): the photo regressed on each blurred template and
+    its square (the tone term); inf where the fit has no contrast. None when ``square`` is too
+    small or runs off the photo."""
+    hyps = hypotheses(dictionary, border_bits)
+    if not hyps:
+        return None
+    n = hyps[0][2].shape[0]
+    cell_px = mean_side(square) / n
+    if not (cell_px > 0.5 and np.all(np.isfinite(square))):
+        return None
+    p = MIN_PX_PER_CELL  # enough to rank the hypotheses; the alignment works finer
+    sigma_t = PHOTO_BLUR_PX * p / cell_px
+    T, T2, G, onehot, counts = _stack(dictionary, border_bits, p, int(round(sigma_t * 10)) * 10)
+    size = int(round((n + 2 * QUIET_CELLS) * p))
+    corners = np.array([[0, 0], [n, 0], [n, n], [0, n]], dtype=np.float64)
+    src = cv2.perspectiveTransform(corners.reshape(-1, 1, 2), _marker_to_template(p)).reshape(4, 2)
+    # the template's frame reaches QUIET_CELLS beyond the square: crop with a cell to spare
+    pad = (QUIET_CELLS + 1.0) * cell_px + 2
+    height, width = gray.shape
+    c0, r0 = (max(int(math.floor(v - pad)), 0) for v in square.min(axis=0))
+    c1, r1 = int(math.ceil(square[:, 0].max() + pad)) + 1, int(math.ceil(square[:, 1].max() + pad)) + 1
+    crop = gray[r0:min(r1, height), c0:min(c1, width)].astype(np.float32)
+    W = cv2.getPerspectiveTransform(src.astype(np.float32), (square - (c0, r0)).astype(np.float32))
+    warped = cv2.warpPerspective(crop, W, (size, size), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                                 borderMode=cv2.BORDER_CONSTANT, borderValue=-1.0)
+    if (warped < 0).any():
+        return None
+    y = warped.ravel().astype(np.float64)
+    rhs = np.stack([np.full(len(hyps), y.sum()), T @ y, T2 @ y], axis=1)
+    coef = np.linalg.solve(G, rhs[..., None])[..., 0]  # y = a + b T + c T**2, per hypothesis
+    contrast = coef[:, 1] + coef[:, 2]
+    resid = (y - coef[:, :1] - coef[:, 1:2] * T - coef[:, 2:3] * T2) / np.maximum(contrast, 1.0)[:, None]
+    worst = np.sqrt(((resid * resid) @ onehot / counts).max(axis=1))
+    return np.where(contrast > 1.0, worst, math.inf)
+
+
+def _bar(detector: "Detector", marker_id: int, side_px: float) -> float:
+    bar = detector.misfit_bar(marker_id, side_px)
+    return math.inf if bar is None else bar
+
+
+def search_outline(gray: np.ndarray, outline: np.ndarray, detector: "Detector",
+                   image: str = "") -> Optional[MarkerDetection]:
+    """The marker whose template alone fits inside a print's paper ``outline`` (4 corners),
+    or None; see the module text."""
+    from .second_look import MAX_FIT_RESIDUAL
+
+    ratio = detector.config.template_search_ratio
+    dictionary, border_bits = detector.config.dictionary, detector.border_bits
+    hyps = hypotheses(dictionary, border_bits)
+    if not ratio or len(hyps) < 2:  # no search, nothing to search, or no runner-up to beat
+        return None
+    n = hyps[0][2].shape[0]
+    outline = np.asarray(outline, dtype=np.float64).reshape(4, 2)
+    centre = outline.mean(axis=0)
+    square = centre + (outline - centre) * (n / (n + 2 * QUIET_SHRINK_CELLS))
+    rough = joint_fit(gray, square, dictionary, border_bits)
+    if rough is None:
+        return None
+    order = [int(k) for k in np.argsort(rough)[:SEARCH_TOP]]
+    if not rough[order[0]] <= SEARCH_REACH * _bar(detector, hyps[order[0]][0], mean_side(square)):
+        return None
+    fits = []
+    for k in order:
+        marker_id, turn, cells = hyps[k]
+        a = align_marker(gray, square, cells, border_bits=border_bits, retry_corners=False)
+        fits.append((a.data_residual if a.refined and math.isfinite(a.data_residual) else math.inf, k, a))
+    fits.sort(key=lambda f: f[0])
+    (best, k, a), runner_up = fits[0], fits[1][0]
+    marker_id, turn = hyps[k][0], hyps[k][1]
+    if not (best <= _bar(detector, marker_id, mean_side(a.corners)) and best <= ratio * runner_up):
+        return None
+    # the cells were turned ``turn`` times by np.rot90 to fit the square's corners in the order
+    # given: the marker's own first corner (OpenCV's order) is the square's corner ``turn``
+    own = np.roll(a.corners, -turn, axis=0)
+    d = detector.measure(gray, own, marker_id, image, require_fit=MAX_FIT_RESIDUAL, check_margin=False)
+    if d is not None:
+        logger.debug("%s: marker %d at (%.1f, %.1f) found by template search: worst cell %.3f, runner-up %.3f",
+                     image or "image", marker_id, d.col, d.row, best, runner_up)
+    return d

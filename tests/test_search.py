@@ -1,0 +1,71 @@
+"""The template search (find_gcp.search): burnt prints no threshold decodes, found by their template."""
+
+import numpy as np
+import pytest
+
+from find_gcp import search
+from find_gcp.detect import Detector, build_config
+from find_gcp.errors import ConfigError
+
+from test_second_look import _scene
+
+
+def _burnt_scenes():
+    # white prints of 10-16 px, blurred, strongly burnt: the glare bleeds into the black cells
+    return [_scene(seed, n_markers=6, side_px=(10, 16), blur_sigma=1.0, grey_prints=False, sun_burn=0.8,
+                   lookalikes=10) for seed in range(12)]
+
+
+@pytest.fixture(scope="module")
+def burnt():
+    return _burnt_scenes()
+
+
+def _key(d):
+    return d.marker_id, round(d.col, 3), round(d.row, 3)
+
+
+def test_the_joint_fit_ranks_the_true_id_first_at_the_true_corners(burnt):
+    hyps = search.hypotheses("DICT_3X3_32", 1)
+    ranked = total = 0
+    for gray, view in burnt:
+        for m in view.visible_markers():
+            if search.dictionaries.spot_like("DICT_3X3_32", m.marker_id):
+                continue
+            fits = search.joint_fit(gray, np.asarray(m.corners), "DICT_3X3_32", 1)
+            total += 1
+            marker_id, turn, _ = hyps[int(np.argmin(fits))]
+            ranked += (marker_id, turn) == (m.marker_id, 0)
+    assert total >= 50
+    assert ranked >= 0.8 * total, (ranked, total)
+
+
+def test_burnt_prints_no_threshold_reads_are_found_with_their_own_corners(burnt):
+    drone = Detector(build_config(dictionary=99))
+    plain = Detector(build_config(dictionary=99, overrides={"templateSearchRatio": 0}))
+    with_search = [drone.detect(gray).detections for gray, _ in burnt]
+    without = [plain.detect(gray).detections for gray, _ in burnt]
+    added = 0
+    for (gray, view), dets, plain in zip(burnt, with_search, without):
+        truth = {m.marker_id: m for m in view.visible_markers()}
+        before = {_key(d) for d in plain}
+        for d in dets:
+            if _key(d) in before:
+                continue
+            added += 1
+            m = truth.get(d.marker_id)
+            assert m is not None, f"the search read id {d.marker_id}, which is not in the photo"
+            assert np.hypot(d.col - m.centre[0], d.row - m.centre[1]) < 0.5
+            # the marker's own corner order, so the id's orientation is right too
+            assert np.abs(np.asarray(d.corners) - np.asarray(m.corners)).max() < 1.0
+        assert {_key(d) for d in plain} <= {_key(d) for d in dets}  # nothing lost
+    assert added >= 3, added
+
+
+def test_the_search_ratio_is_a_setting_checked_like_the_others():
+    assert build_config(dictionary=99).template_search_ratio == 0.6  # the drone preset
+    assert build_config(preset="opencv").template_search_ratio is None  # plain OpenCV: no search
+    assert build_config(overrides={"template_search_ratio": 0.5}).template_search_ratio == 0.5
+    for bad in (1.0, -0.1, "much"):
+        with pytest.raises(ConfigError, match="templateSearchRatio|template_search_ratio"):
+            build_config(overrides={"templateSearchRatio": bad})
