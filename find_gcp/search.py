@@ -33,7 +33,7 @@ import numpy as np
 from . import dictionaries
 from .detect import mean_side
 from .refine import MIN_PX_PER_CELL, PHOTO_BLUR_PX, QUIET_CELLS
-from .refine import _marker_to_template, _sharp_template, _template_masks, align_marker
+from .refine import _in_template_frame, _marker_to_template, _sharp_template, _template_masks, align_marker
 from .types import MarkerDetection
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -125,8 +125,7 @@ def joint_fit(gray: np.ndarray, square: np.ndarray, dictionary: str, border_bits
     c1, r1 = int(math.ceil(square[:, 0].max() + pad)) + 1, int(math.ceil(square[:, 1].max() + pad)) + 1
     crop = gray[r0:min(r1, height), c0:min(c1, width)].astype(np.float32)
     W = cv2.getPerspectiveTransform(src.astype(np.float32), (square - (c0, r0)).astype(np.float32))
-    warped = cv2.warpPerspective(crop, W, (size, size), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                                 borderMode=cv2.BORDER_CONSTANT, borderValue=-1.0)
+    warped = _in_template_frame(crop, W, (size, size))
     if (warped < 0).any():
         return None
     y = warped.ravel().astype(np.float64)

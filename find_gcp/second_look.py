@@ -596,6 +596,9 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
         if d is None:
             failed.append((marker_id, np.asarray(quad, dtype=np.float64)))
             return False
+        return keep(d)
+
+    def keep(d: MarkerDetection) -> bool:  # unless a marker accepted before lies there
         if known.near(np.asarray(d.corners)):
             return False
         new.append(d)
@@ -632,9 +635,8 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
     for quad in quads:  # what no threshold read there: the template search (find_gcp.search)
         if not known.near(quad):
             d = search_outline(gray, quad, detector, image)
-            if d is not None and not known.near(np.asarray(d.corners)):
-                new.append(d)
-                known.add(np.asarray(d.corners, dtype=np.float64))
+            if d is not None:
+                keep(d)
     if new:
         logger.debug("%s: second look found %d more markers", image or "image", len(new))
     return new
