@@ -10,15 +10,11 @@ from find_gcp.errors import ConfigError
 from test_second_look import _scene
 
 
-def _burnt_scenes():
+@pytest.fixture(scope="module")
+def burnt():
     # white prints of 10-16 px, blurred, strongly burnt: the glare bleeds into the black cells
     return [_scene(seed, n_markers=6, side_px=(10, 16), blur_sigma=1.0, grey_prints=False, sun_burn=0.8,
                    lookalikes=10) for seed in range(12)]
-
-
-@pytest.fixture(scope="module")
-def burnt():
-    return _burnt_scenes()
 
 
 def _key(d):
@@ -46,9 +42,9 @@ def test_burnt_prints_no_threshold_reads_are_found_with_their_own_corners(burnt)
     with_search = [drone.detect(gray).detections for gray, _ in burnt]
     without = [plain.detect(gray).detections for gray, _ in burnt]
     added = 0
-    for (gray, view), dets, plain in zip(burnt, with_search, without):
+    for (gray, view), dets, dets_plain in zip(burnt, with_search, without):
         truth = {m.marker_id: m for m in view.visible_markers()}
-        before = {_key(d) for d in plain}
+        before = {_key(d) for d in dets_plain}
         for d in dets:
             if _key(d) in before:
                 continue
@@ -58,7 +54,7 @@ def test_burnt_prints_no_threshold_reads_are_found_with_their_own_corners(burnt)
             assert np.hypot(d.col - m.centre[0], d.row - m.centre[1]) < 0.5
             # the marker's own corner order, so the id's orientation is right too
             assert np.abs(np.asarray(d.corners) - np.asarray(m.corners)).max() < 1.0
-        assert {_key(d) for d in plain} <= {_key(d) for d in dets}  # nothing lost
+        assert before <= {_key(d) for d in dets}  # nothing lost
     assert added >= 3, added
 
 
