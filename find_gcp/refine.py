@@ -18,13 +18,14 @@ not. Before a read is judged on that, a shadow's straight soft edge across the p
 as one more light term, since it too misfits the cells it crosses.
 
 ECC corrects light for the print as a whole, so a shadow's edge across a print pulls the
-alignment towards the edge. When the shadow's edge explains a misfit, the marker is aligned
-again with the template as that shadow shows it; the edge is tried on reads over their bars
-and on clean reads whose whole fit misfits by more than :data:`SHADOW_TRY_RESIDUAL`. On the
-strata bench (seed 1) the centre error of such prints is 0.19 px RMS (0.21 when only reads
-over their bars were tried); what is left is still the largest centre error there is
-(``bench/detect_strata.py`` prints that stratum apart): a band of shade with two edges, or a
-grey print fading into grey soil in the shade.
+alignment towards the edge. When the shadow's edge explains a misfit, the edge is refined
+(direction, offset and softness around the best of the coarse steps) and the marker aligned
+again, twice, with the template as that shadow shows it; the edge is tried on reads over their
+bars and on clean reads whose whole fit misfits by more than :data:`SHADOW_TRY_RESIDUAL`. On
+the strata bench (seed 1, OpenCV 5.1) the centre error of such prints is 0.14 px RMS (0.19
+aligned once in the coarse step); what is left is still the largest centre error there is
+(``bench/detect_strata.py`` prints that stratum apart): a band of shade with two edges, a burnt
+grey print in the shade, or a grey print fading into grey soil there.
 
 A stone lying on the quiet zone is not in the template and would pull the fit towards itself.
 After the first alignment the pixels of the quiet-zone strip that disagree with the template by
@@ -39,7 +40,7 @@ import logging
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Optional, Tuple
+from typing import Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
@@ -233,29 +234,57 @@ def _worst_cell(resid: np.ndarray, use: np.ndarray, data: Optional[np.ndarray]) 
     return float(np.sqrt((sums[full] / counts[full]).max())) if full.any() else math.nan
 
 
+#: a shadow's straight soft edge across the template: (direction in degrees, offset of the edge
+#: from the template's centre as a fraction of its width, width of the soft edge in cells)
+Step = Tuple[float, float, float]
+#: the steps every misfit is measured with: 8 directions, 7 offsets, a cell soft
+COARSE_STEPS: Tuple[Step, ...] = tuple((float(a), float(o), 1.0) for a in np.arange(0, 180, 22.5)
+                                       for o in np.linspace(-0.36, 0.36, 7))
+#: before a print is aligned again in a shadow, the edge is refined around the coarse step that
+#: fits the whole print best: by these turns (degrees) and shifts (of the template's width), at
+#: these softnesses (cells). A real edge is 0.2-4 cells soft, and one coarse offset apart is most
+#: of a cell: a misplaced or too soft edge in the template pulled the alignment as the plain
+#: template does (see REALIGN_ROUNDS for the figures)
+STEP_TURNS_DEG = (-6.0, 0.0, 6.0)
+STEP_SHIFTS = (-0.04, 0.0, 0.04)
+STEP_SOFTNESS_CELLS = (0.25, 0.5, 1.0, 2.0)
+
+
+def _step_images(h: int, w: int, n_cells: float, steps: Sequence[Step]) -> np.ndarray:
+    """The light steps (0 lit .. 1 shaded) over a template of ``n_cells`` across: (len(steps), h * w)."""
+    _, gx, gy = _light_basis(h, w)
+    angle, offset, soft = (np.array(v, dtype=np.float64)[:, None] for v in zip(*steps))
+    turns, which = np.unique(np.radians(angle[:, 0]), return_inverse=True)  # few directions, many steps
+    out = (np.outer(np.cos(turns), gx.ravel()) + np.outer(np.sin(turns), gy.ravel()))[which.ravel()]
+    out -= offset
+    out *= n_cells / soft
+    out += 0.5
+    return np.clip(out, 0.0, 1.0, out=out)
+
+
 @lru_cache(maxsize=64)
 def shadow_steps(h: int, w: int, n_cells: float) -> np.ndarray:
     """Soft straight light steps across the template (a pole's or a person's shadow edge), about
-    a cell wide, at 8 directions and 7 offsets: (56, h * w)."""
-    _, gx, gy = _light_basis(h, w)
-    soft = 1.0 / n_cells
-    steps = []
-    for angle in np.radians(np.arange(0, 180, 22.5)):
-        along = gx * math.cos(angle) + gy * math.sin(angle)
-        for offset in np.linspace(-0.36, 0.36, 7):
-            steps.append(np.clip((along - offset) / soft + 0.5, 0.0, 1.0).ravel())
-    return np.array(steps)
+    a cell wide, at 8 directions and 7 offsets (:data:`COARSE_STEPS`): (56, h * w)."""
+    return _step_images(h, w, n_cells, COARSE_STEPS)
+
+
+def _steps_near(step: Step) -> Tuple[Step, ...]:
+    angle, offset, _ = step
+    return tuple((angle + da, offset + do, soft) for da in STEP_TURNS_DEG for do in STEP_SHIFTS
+                 for soft in STEP_SOFTNESS_CELLS)
 
 
 def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndarray, keep: Optional[np.ndarray],
                       data: np.ndarray, design: Optional[Tuple[np.ndarray, np.ndarray]] = None,
-                      ) -> Tuple[float, float, Optional[np.ndarray]]:
-    """(worst data cell's misfit, RMS misfit, the fitted print as the photo shows it) when the
-    light may also step across the print along a straight, soft edge (a pole's or a person's
-    shadow), for the step of :func:`shadow_steps` that leaves the smallest worst cell; all
-    steps are fitted at once (normal equations, one 8x8 system per step). ``design``: the
-    template's :func:`_design`, when cached (its light and template x light columns are the
-    model's without the step)."""
+                      family: Sequence[Step] = COARSE_STEPS, by_rms: bool = False,
+                      ) -> Tuple[float, float, Optional[np.ndarray], Optional[Step]]:
+    """(worst data cell's misfit, RMS misfit, the fitted print as the photo shows it, the step)
+    when the light may also step across the print along a straight, soft edge (a pole's or a
+    person's shadow), for the one of ``family`` that leaves the smallest worst cell (``by_rms``:
+    the smallest sum of squared misfits, in grey levels, least squares' own); all steps are fitted at once (normal equations, one 8x8 system per
+    step). ``design``: the template's :func:`_design`, when cached (its light and template x
+    light columns are the model's without the step)."""
     h, w = template.shape
     warped = _in_template_frame(crop, W, template.shape)
     use = warped >= 0
@@ -264,11 +293,12 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
     use = use.ravel()
     labels = data.ravel()[use]
     if use.sum() < 0.5 * template.size or not (labels >= 0).any():
-        return math.inf, math.inf, None
+        return math.inf, math.inf, None, None
     y = warped.ravel()[use].astype(np.float64)
     basis = (design if design is not None else _design(template))[0]
     tt, light = basis[:, 3], basis[:, :3].T  # the template (1 x it) and the light factors (3, h * w)
-    all_steps = shadow_steps(h, w, n + 2 * QUIET_CELLS)  # (S, h * w)
+    n_cells = n + 2 * QUIET_CELLS
+    all_steps = shadow_steps(h, w, n_cells) if family is COARSE_STEPS else _step_images(h, w, n_cells, family)
     # Normal equations of [light (3), template x light (3), step, template x step] for every
     # step at once: the 6x6 block without the step is shared, the rest are matrix products.
     F = basis[use, :6].T  # (6, N)
@@ -298,15 +328,23 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
     onehot[np.arange(onehot.shape[0]), labels[inside]] = 1.0
     counts = onehot.sum(axis=0)
     full = counts >= 4
-    sums = np.square(residual(slice(None), inside)) @ onehot  # (S, cells)
-    worst = (sums[:, full] / counts[full]).max(axis=1)
-    best = int(np.argmin(worst))
+
+    def worst_cells(k):  # (steps k,) worst data cell's mean squared misfit
+        return ((np.square(residual(k, inside)) @ onehot)[:, full] / counts[full]).max(axis=1)
+
+    if by_rms:  # least squares' own sum of squares, y.y - coef.rhs: no residual image per step
+        best = int(np.argmin(float(y @ y) - np.einsum("sk,sk->s", coef, rhs)))
+        worst = np.full(S, np.inf)
+        worst[best] = worst_cells(slice(best, best + 1))[0]
+    else:
+        worst = worst_cells(slice(None))
+        best = int(np.argmin(worst))
     resid = residual(slice(best, best + 1), slice(None))
     # the same model over every template pixel: the template as this light would show it
     c, step = coef[best], all_steps[best]
     seen = c[:3] @ light + c[6] * step + tt * (c[3:6] @ light + c[7] * step)
     return (float(np.sqrt(worst[best])), float(np.sqrt(np.mean(np.square(resid)))),
-            seen.reshape(h, w).astype(np.float32))
+            seen.reshape(h, w).astype(np.float32), family[best])
 
 
 def _convex(q: np.ndarray) -> bool:
@@ -374,7 +412,7 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
                     or (residual_bar is not None and fraction > residual_bar))
             if ((over and _near_bars(data_fraction, fraction, misfit_bar, residual_bar, SHADOW_REACH))
                     or (not over and fraction > SHADOW_TRY_RESIDUAL)):
-                shadow_cell, shadow_fraction, seen = _shadow_explained(crop, n, template, W, keep, data, design)
+                shadow_cell, shadow_fraction, seen, _ = _shadow_explained(crop, n, template, W, keep, data, design)
                 if shadow_cell < data_fraction:  # the shadow explains it
                     data_fraction, fraction = shadow_cell, min(fraction, shadow_fraction)
                     if _near_bars(data_fraction, fraction, misfit_bar, residual_bar):
@@ -400,6 +438,13 @@ SHADOW_TRY_RESIDUAL = 0.08
 #: a read is aligned again in its shadow only when its misfits are within this factor of the
 #: bars it must clear: a look-alike far over them would be dropped however it aligned
 REALIGN_REACH = 1.25
+#: alignments in the refined shadow (:func:`_realign_in_shadow`). On the strata bench (OpenCV
+#: 5.1, the photos of seeds 2 and 3 with a shadow's edge across a print) the centre error of such
+#: prints went from 0.221/0.265 px RMS (aligned once in the best coarse step by worst cell, kept
+#: only when that cell fitted as well) to 0.190/0.161, errors over 0.5 px from 7/11 to 5/3, one
+#: or two markers fewer of about 1400; on seed 4 one round left 0.153 px, two 0.137, three were
+#: no better than two. It costs about 14 % on those photos (seed 4: 17.0 -> 19.3 s)
+REALIGN_ROUNDS = 2
 
 
 def _near_bars(cell: float, fraction: float, misfit_bar: Optional[float], residual_bar: Optional[float],
@@ -409,22 +454,59 @@ def _near_bars(cell: float, fraction: float, misfit_bar: Optional[float], residu
             and (residual_bar is None or fraction <= reach * residual_bar))
 
 
+def _shadow_light(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndarray, keep: Optional[np.ndarray],
+                  data: np.ndarray, around: Optional[Step] = None) -> Tuple[float, Optional[np.ndarray], Optional[Step]]:
+    """(RMS misfit, the print as the photo shows it, the step) for the shadow edge that fits the
+    whole print best: the best coarse step (or ``around``, found before), refined by
+    :func:`_steps_near`."""
+    if around is None:
+        _, _, _, around = _shadow_explained(crop, n, template, W, keep, data, by_rms=True)
+        if around is None:
+            return math.inf, None, None
+    _, rms, seen, step = _shadow_explained(crop, n, template, W, keep, data, family=_steps_near(around), by_rms=True)
+    return rms, seen, step
+
+
 def _realign_in_shadow(seen: np.ndarray, strip: np.ndarray, crop: np.ndarray, src: np.ndarray, W: np.ndarray,
                        keep: Optional[np.ndarray], cell_px: float, n: int, template: np.ndarray, data: np.ndarray,
                        current: Tuple[float, float, float]) -> Tuple[np.ndarray, float, float, float]:
-    """Align again with the template as the fitted shadow shows it (``seen``): ECC corrects light
-    for the print as a whole, so a shadow's edge across it pulls the plain template's alignment
-    towards the edge. Kept only when the shadow model then fits at least as well; returns
-    (warp, correlation, worst data cell's misfit, RMS misfit)."""
+    """Align again with the template as the fitted shadow shows it: ECC corrects light for the
+    print as a whole, so a shadow's edge across it pulls the plain template's alignment towards
+    the edge. ``seen`` is the print in the coarse step that left the smallest worst cell,
+    ``current`` the first alignment's (correlation, worst data cell's misfit, RMS misfit);
+    returns (warp, correlation, worst data cell's misfit, RMS misfit).
+
+    What the bars judge is measured as it always was: aligned in ``seen``, the read takes that
+    alignment's misfits when its worst cell fits at least as well (within 2 %). Where the print
+    lies is found apart: the edge is refined (:func:`_shadow_light`) and the print aligned in it
+    :data:`REALIGN_ROUNDS` times, and the alignment whose refined shadow fits the whole print best
+    is kept, the first one included. Misfits and placement are kept apart because each refined
+    round is one more chance for a look-alike's light patch to pass for cells: measured on the
+    refined alignment, small look-alikes beside 9.5-12 px markers read as ids 2 -> 5 times
+    (``tests/test_second_look.py``).
+    """
+    misfits = current[1:]
     start = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W).reshape(4, 2)
     run = _run_ecc(seen, strip, crop, src, start, cell_px)
-    if run is None:
-        return (W,) + current
-    W2, correlation = run[0], run[1]
-    cell, fraction, _ = _shadow_explained(crop, n, template, W2, keep, data)
-    if cell > current[1] * 1.02:
-        return (W,) + current
-    return W2, correlation, cell, fraction
+    if run is not None:
+        cell, fraction, _, _ = _shadow_explained(crop, n, template, run[0], keep, data)
+        if cell <= current[1] * 1.02:
+            misfits = (cell, fraction)
+    rms, seen, step = _shadow_light(crop, n, template, W, keep, data)
+    best_W, best_correlation, best_rms = W, current[0], rms
+    Wk = W
+    for _ in range(REALIGN_ROUNDS if seen is not None else 0):
+        start = cv2.perspectiveTransform(src.reshape(-1, 1, 2), Wk).reshape(4, 2)
+        run = _run_ecc(seen, strip, crop, src, start, cell_px)
+        if run is None:
+            break
+        Wk, correlation = run[0], run[1]
+        rms, seen, step = _shadow_light(crop, n, template, Wk, keep, data, around=step)
+        if seen is None:
+            break
+        if rms < best_rms:
+            best_W, best_correlation, best_rms = Wk, correlation, rms
+    return (best_W, best_correlation) + tuple(misfits)
 
 
 def _completed(quad: np.ndarray, k: int) -> np.ndarray:

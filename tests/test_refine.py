@@ -152,6 +152,43 @@ def test_a_shadow_edge_is_tried_on_clean_reads_too(monkeypatch):
     assert rms(after, range(8)) < rms(before, range(8))
 
 
+def _sharp_shadow(k):
+    from find_gcp.synthetic.effects import Shadow
+
+    # a large grey print, the edge of a pole's shadow across it a fifth of a cell soft
+    shadow = Shadow(col=60.0 + 4 * (k % 3 - 1), row=60.0 + 3 * (k % 2), angle_deg=10.0 + 43 * k, darkness=0.4,
+                    softness_px=2.0)
+    view = render_marker_patch(50, (60.3, 59.8), size=(120, 120), marker_id=2 + 3 * k, dictionary="DICT_3X3_32",
+                               rotation_deg=11 * k, white=95.0, quiet_zone_cells=2.0, background="textured",
+                               effects=Effects(blur_sigma=0.7, noise_sigma=2.0, shadows=(shadow,)), seed=20 + k)
+    return cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY), view.markers[0]
+
+
+def test_a_sharp_shadow_edge_is_refined_before_the_print_is_aligned_in_it(monkeypatch):
+    # the coarse steps are a cell soft and most of a cell apart: aligned in such a step, a print
+    # crossed by a sharp edge moved by up to a pixel; the refined edge keeps it in place
+    from find_gcp import refine
+
+    def errors():
+        out = []
+        for k in range(8):
+            img, truth = _sharp_shadow(k)
+            a = align_marker(img, np.asarray(truth.corners), marker_cells("DICT_3X3_32", truth.marker_id),
+                             misfit_bar=0.22)
+            assert a.refined and a.data_residual <= 0.22  # a read the drone preset keeps
+            out.append(float(np.hypot(*np.subtract(quad_centre(a.corners), truth.centre))))
+        return np.array(out)
+
+    def rms(errors):
+        return float(np.sqrt(np.mean(np.square(errors))))
+
+    refined = errors()
+    # aligned once in the best coarse step these were 0.15 px RMS, up to 0.32 (OpenCV 5.1)
+    assert rms(refined) < 0.1 and refined.max() < 0.2, refined
+    monkeypatch.setattr(refine, "REALIGN_ROUNDS", 0)  # the edge found, the print not aligned in it
+    assert rms(errors()) > 1.5 * rms(refined)
+
+
 def test_the_fit_changes_smoothly_with_the_markers_size():
     # the template's blur follows the photo's pixel size; rounded in half-pixel steps it jumped
     # (a 22 px white print blurred by 1.5 px misfit 0.30, a 23 px one 0.12); what is left is the
