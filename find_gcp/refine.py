@@ -443,7 +443,7 @@ REALIGN_REACH = 1.25
 #: prints went from 0.221/0.265 px RMS (aligned once in the best coarse step by worst cell, kept
 #: only when that cell fitted as well) to 0.190/0.161, errors over 0.5 px from 7/11 to 5/3, one
 #: or two markers fewer of about 1400; on seed 4 one round left 0.153 px, two 0.137, three were
-#: no better than two. It costs about 14 % on those photos (seed 4: 17.0 -> 19.3 s)
+#: no better than two. It costs about 12 % on those photos (seed 4, the same hour: 19.1 -> 21.3 s)
 REALIGN_ROUNDS = 2
 
 
