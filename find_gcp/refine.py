@@ -279,10 +279,12 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
                       data: np.ndarray, design: Optional[Tuple[np.ndarray, np.ndarray]] = None,
                       family: Sequence[Step] = COARSE_STEPS, by_rms: bool = False,
                       ) -> Tuple[float, float, Optional[np.ndarray], Optional[Step]]:
-    """(worst data cell's misfit, RMS misfit, the fitted print as the photo shows it, the step)
-    when the light may also step across the print along a straight, soft edge (a pole's or a
-    person's shadow), for the one of ``family`` that leaves the smallest worst cell (``by_rms``:
-    the smallest sum of squared misfits, in grey levels, least squares' own); all steps are fitted at once (normal equations, one 8x8 system per
+    """(worst data cell's misfit, RMS misfit, the fitted print as the photo shows it, the step
+    that fits the whole print best) when the light may also step across the print along a
+    straight, soft edge (a pole's or a person's shadow). The first three are the chosen step's:
+    the one of ``family`` that leaves the smallest worst cell, or with ``by_rms`` the one that
+    fits best (the smallest sum of squared misfits in grey levels, least squares' own, which is
+    also what picks the last item); all steps are fitted at once (normal equations, one 8x8 system per
     step). ``design``: the template's :func:`_design`, when cached (its light and template x
     light columns are the model's without the step)."""
     h, w = template.shape
@@ -332,8 +334,10 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
     def worst_cells(k):  # (steps k,) worst data cell's mean squared misfit
         return ((np.square(residual(k, inside)) @ onehot)[:, full] / counts[full]).max(axis=1)
 
-    if by_rms:  # least squares' own sum of squares, y.y - coef.rhs: no residual image per step
-        best = int(np.argmin(float(y @ y) - np.einsum("sk,sk->s", coef, rhs)))
+    # least squares' own sum of squares, y.y - coef.rhs: no residual image per step
+    fittest = int(np.argmin(float(y @ y) - np.einsum("sk,sk->s", coef, rhs)))
+    if by_rms:
+        best = fittest
         worst = np.full(S, np.inf)
         worst[best] = worst_cells(slice(best, best + 1))[0]
     else:
@@ -344,7 +348,7 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
     c, step = coef[best], all_steps[best]
     seen = c[:3] @ light + c[6] * step + tt * (c[3:6] @ light + c[7] * step)
     return (float(np.sqrt(worst[best])), float(np.sqrt(np.mean(np.square(resid)))),
-            seen.reshape(h, w).astype(np.float32), family[best])
+            seen.reshape(h, w).astype(np.float32), family[fittest])
 
 
 def _convex(q: np.ndarray) -> bool:
@@ -412,12 +416,13 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
                     or (residual_bar is not None and fraction > residual_bar))
             if ((over and _near_bars(data_fraction, fraction, misfit_bar, residual_bar, SHADOW_REACH))
                     or (not over and fraction > SHADOW_TRY_RESIDUAL)):
-                shadow_cell, shadow_fraction, seen, _ = _shadow_explained(crop, n, template, W, keep, data, design)
+                shadow_cell, shadow_fraction, seen, fittest = _shadow_explained(crop, n, template, W, keep, data,
+                                                                                design)
                 if shadow_cell < data_fraction:  # the shadow explains it
                     data_fraction, fraction = shadow_cell, min(fraction, shadow_fraction)
                     if _near_bars(data_fraction, fraction, misfit_bar, residual_bar):
                         W, correlation, data_fraction, fraction = _realign_in_shadow(
-                            seen, strip, crop, src, W, keep, cell_px, n, template, data,
+                            seen, fittest, strip, crop, src, W, keep, cell_px, n, template, data,
                             (correlation, data_fraction, fraction))
             refined = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W).reshape(4, 2) + [c0, r0]
             return Alignment(refined, True, correlation, contrast, fraction, occluded, data_fraction)
@@ -455,26 +460,22 @@ def _near_bars(cell: float, fraction: float, misfit_bar: Optional[float], residu
 
 
 def _shadow_light(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndarray, keep: Optional[np.ndarray],
-                  data: np.ndarray, around: Optional[Step] = None) -> Tuple[float, Optional[np.ndarray], Optional[Step]]:
-    """(RMS misfit, the print as the photo shows it, the step) for the shadow edge that fits the
-    whole print best: the best coarse step (or ``around``, found before), refined by
-    :func:`_steps_near`."""
-    if around is None:
-        _, _, _, around = _shadow_explained(crop, n, template, W, keep, data, by_rms=True)
-        if around is None:
-            return math.inf, None, None
+                  data: np.ndarray, around: Step) -> Tuple[float, Optional[np.ndarray], Optional[Step]]:
+    """(RMS misfit, the print as the photo shows it, the step) for the shadow edge among
+    :func:`_steps_near` ``around`` that fits the whole print best."""
     _, rms, seen, step = _shadow_explained(crop, n, template, W, keep, data, family=_steps_near(around), by_rms=True)
     return rms, seen, step
 
 
-def _realign_in_shadow(seen: np.ndarray, strip: np.ndarray, crop: np.ndarray, src: np.ndarray, W: np.ndarray,
-                       keep: Optional[np.ndarray], cell_px: float, n: int, template: np.ndarray, data: np.ndarray,
-                       current: Tuple[float, float, float]) -> Tuple[np.ndarray, float, float, float]:
+def _realign_in_shadow(seen: np.ndarray, fittest: Step, strip: np.ndarray, crop: np.ndarray, src: np.ndarray,
+                       W: np.ndarray, keep: Optional[np.ndarray], cell_px: float, n: int, template: np.ndarray,
+                       data: np.ndarray, current: Tuple[float, float, float]) -> Tuple[np.ndarray, float, float, float]:
     """Align again with the template as the fitted shadow shows it: ECC corrects light for the
     print as a whole, so a shadow's edge across it pulls the plain template's alignment towards
     the edge. ``seen`` is the print in the coarse step that left the smallest worst cell,
-    ``current`` the first alignment's (correlation, worst data cell's misfit, RMS misfit);
-    returns (warp, correlation, worst data cell's misfit, RMS misfit).
+    ``fittest`` the coarse step that fits the whole print best, ``current`` the first
+    alignment's (correlation, worst data cell's misfit, RMS misfit); returns (warp, correlation,
+    worst data cell's misfit, RMS misfit).
 
     What the bars judge is measured as it always was: aligned in ``seen``, the read takes that
     alignment's misfits when its worst cell fits at least as well (within 2 %). Where the print
@@ -492,7 +493,7 @@ def _realign_in_shadow(seen: np.ndarray, strip: np.ndarray, crop: np.ndarray, sr
         cell, fraction, _, _ = _shadow_explained(crop, n, template, run[0], keep, data)
         if cell <= current[1] * 1.02:
             misfits = (cell, fraction)
-    rms, seen, step = _shadow_light(crop, n, template, W, keep, data)
+    rms, seen, step = _shadow_light(crop, n, template, W, keep, data, around=fittest)
     best_W, best_correlation, best_rms = W, current[0], rms
     Wk = W
     for _ in range(REALIGN_ROUNDS if seen is not None else 0):
