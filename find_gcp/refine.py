@@ -284,9 +284,9 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
     straight, soft edge (a pole's or a person's shadow). The first three are the chosen step's:
     the one of ``family`` that leaves the smallest worst cell, or with ``by_rms`` the one that
     fits best (the smallest sum of squared misfits in grey levels, least squares' own, which is
-    also what picks the last item); all steps are fitted at once (normal equations, one 8x8 system per
-    step). ``design``: the template's :func:`_design`, when cached (its light and template x
-    light columns are the model's without the step)."""
+    also what picks the last item); all steps are fitted at once (normal equations, one 8x8
+    system per step). ``design``: the template's :func:`_design`, when cached (its light and
+    template x light columns are the model's without the step)."""
     h, w = template.shape
     warped = _in_template_frame(crop, W, template.shape)
     use = warped >= 0
@@ -338,16 +338,16 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
     fittest = int(np.argmin(float(y @ y) - np.einsum("sk,sk->s", coef, rhs)))
     if by_rms:
         best = fittest
-        worst = np.full(S, np.inf)
-        worst[best] = worst_cells(slice(best, best + 1))[0]
+        worst = float(worst_cells(slice(best, best + 1))[0])
     else:
-        worst = worst_cells(slice(None))
-        best = int(np.argmin(worst))
+        all_worst = worst_cells(slice(None))
+        best = int(np.argmin(all_worst))
+        worst = float(all_worst[best])
     resid = residual(slice(best, best + 1), slice(None))
     # the same model over every template pixel: the template as this light would show it
     c, step = coef[best], all_steps[best]
     seen = c[:3] @ light + c[6] * step + tt * (c[3:6] @ light + c[7] * step)
-    return (float(np.sqrt(worst[best])), float(np.sqrt(np.mean(np.square(resid)))),
+    return (math.sqrt(worst), float(np.sqrt(np.mean(np.square(resid)))),
             seen.reshape(h, w).astype(np.float32), family[fittest])
 
 
