@@ -94,14 +94,18 @@ def test_wrong_id_does_not_align():
     assert not wrong.refined or wrong.residual > 2 * right.residual
 
 
+def _grey_print_in_shadow(shadow, side, centre, marker_id, rotation, seed):
+    view = render_marker_patch(side, centre, size=(120, 120), marker_id=marker_id, dictionary="DICT_3X3_32",
+                               rotation_deg=rotation, white=95.0, quiet_zone_cells=2.0, background="textured",
+                               effects=Effects(blur_sigma=0.7, noise_sigma=2.0, shadows=(shadow,)), seed=seed)
+    return cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY), view.markers[0]
+
+
 def _shadowed(k):
     from find_gcp.synthetic.effects import Shadow
 
     shadow = Shadow(col=60.0 + 3 * k, row=60.0 - 2 * k, angle_deg=25.0 + 40 * k, darkness=0.4, softness_px=3.0)
-    view = render_marker_patch(30, (60.2, 59.7), size=(120, 120), marker_id=4 + k, dictionary="DICT_3X3_32",
-                               rotation_deg=15 * k, white=95.0, quiet_zone_cells=2.0, background="textured",
-                               effects=Effects(blur_sigma=0.7, noise_sigma=2.0, shadows=(shadow,)), seed=k)
-    return cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY), view.markers[0]
+    return _grey_print_in_shadow(shadow, 30, (60.2, 59.7), 4 + k, 15 * k, k)
 
 
 def test_a_shadow_edge_across_the_print_is_not_taken_for_a_look_alike(monkeypatch):
@@ -158,10 +162,7 @@ def _sharp_shadow(k):
     # a large grey print, the edge of a pole's shadow across it a fifth of a cell soft
     shadow = Shadow(col=60.0 + 4 * (k % 3 - 1), row=60.0 + 3 * (k % 2), angle_deg=10.0 + 43 * k, darkness=0.4,
                     softness_px=2.0)
-    view = render_marker_patch(50, (60.3, 59.8), size=(120, 120), marker_id=2 + 3 * k, dictionary="DICT_3X3_32",
-                               rotation_deg=11 * k, white=95.0, quiet_zone_cells=2.0, background="textured",
-                               effects=Effects(blur_sigma=0.7, noise_sigma=2.0, shadows=(shadow,)), seed=20 + k)
-    return cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY), view.markers[0]
+    return _grey_print_in_shadow(shadow, 50, (60.3, 59.8), 2 + 3 * k, 11 * k, 20 + k)
 
 
 def test_a_sharp_shadow_edge_is_refined_before_the_print_is_aligned_in_it(monkeypatch):
