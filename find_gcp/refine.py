@@ -5,7 +5,7 @@ OpenCV's corners come from a polygon fitted to a thresholded contour, optionally
 inwards on burnt prints, because a corner is a poor feature: a few pixels, half of them blurred.
 Once the id is known, the whole marker is known: every cell edge, not only the four corners,
 says where it lies. So the marker's cell pattern, with a strip of its quiet zone, is rendered as
-a template and aligned to the photo with a homography, maximising the enhanced correlation
+a template (:mod:`find_gcp.template`) and aligned to the photo with a homography, maximising the enhanced correlation
 coefficient (Evangelidis & Psarakis 2008, ``cv2.findTransformECC``). ECC is invariant to
 brightness and contrast, so grey prints, shadow and burnt whites need no level estimates.
 
@@ -45,17 +45,11 @@ from typing import Optional, Sequence, Tuple
 import cv2
 import numpy as np
 
+from .template import (MAX_PX_PER_CELL, MIN_PX_PER_CELL, PHOTO_BLUR_PX, QUIET_CELLS, blur_key,
+                       crop_around, in_template_frame, sharp_template, square_in_template, template_masks)
+
 logger = logging.getLogger(__name__)
 
-#: template pixels per marker cell: about the photo's own, within these bounds (finer than the
-#: photo costs time for nothing, coarser loses the edges of large markers)
-MIN_PX_PER_CELL, MAX_PX_PER_CELL = 4, 8
-#: quiet zone included around the black square, in cells: enough for the outer edge's blur,
-#: little enough to stay on the print when the quiet zone is one cell wide
-QUIET_CELLS = 0.75
-#: blur of the photo assumed when rendering the template, sigma in image pixels (lens, pixel
-#: area and demosaicing together); ECC is tolerant of a mismatch, the value only sharpens it
-PHOTO_BLUR_PX = 0.8
 #: a quiet-zone pixel this far from the template (fraction of the contrast) is an occluder
 OUTLIER = 0.35
 #: an alignment that moves a corner further than this (cells) from OpenCV's is not trusted
@@ -89,12 +83,6 @@ class Alignment:
     data_residual: float = math.nan
 
 
-def _marker_to_template(p: int) -> np.ndarray:
-    """3x3 map from marker cell coordinates (0..n) to template pixel coordinates, ``p`` px per cell."""
-    offset = QUIET_CELLS * p - 0.5  # pixel centres at integers
-    return np.array([[p, 0, offset], [0, p, offset], [0, 0, 1]], dtype=np.float64)
-
-
 @lru_cache(maxsize=1024)
 def _template(cells_key: bytes, n: int, p: int, blur_key: int,
               border: int) -> Tuple[np.ndarray, np.ndarray, np.ndarray, Tuple[np.ndarray, np.ndarray]]:
@@ -103,49 +91,13 @@ def _template(cells_key: bytes, n: int, p: int, blur_key: int,
     template px x 100) and border width in cells. The sharp template and the masks are cached
     apart: the blur key varies with every marker's size, they do not.
     """
-    template = _sharp_template(cells_key, n, p)
+    template = sharp_template(cells_key, n, p)
     sigma = blur_key / 100.0
     if sigma > 0.05:
         template = cv2.GaussianBlur(template, (0, 0), sigma)
-    strip, data = _template_masks(n, p, border)
+    strip, data = template_masks(n, p, border)
     template = np.ascontiguousarray(template, dtype=np.float32)
     return template, strip, data, _design(template)
-
-
-@lru_cache(maxsize=512)
-def _sharp_template(cells_key: bytes, n: int, p: int) -> np.ndarray:
-    """The unblurred template, rendered 4x4 supersampled so cell edges are area-weighted like a
-    camera's pixels (read-only)."""
-    cells = np.frombuffer(cells_key, dtype=bool).reshape(n, n)
-    size = int(round((n + 2 * QUIET_CELLS) * p))
-    ss = 4
-    # cell coordinate of each sub-sample: template pixel x covers [x - 0.5, x + 0.5)
-    u = ((np.arange(size * ss) + 0.5) / ss) / p - QUIET_CELLS
-    uu, vv = np.meshgrid(u, u)
-    iu, iv = np.floor(uu).astype(np.int64), np.floor(vv).astype(np.int64)
-    inside = (iu >= 0) & (iu < n) & (iv >= 0) & (iv < n)
-    value = np.ones(uu.shape, dtype=np.float32)
-    value[inside] = cells[iv[inside], iu[inside]]
-    template = value.reshape(size, ss, size, ss).mean(axis=(1, 3))
-    template.setflags(write=False)
-    return template
-
-
-@lru_cache(maxsize=64)
-def _template_masks(n: int, p: int, border: int) -> Tuple[np.ndarray, np.ndarray]:
-    """(quiet-zone strip mask uint8, data-cell index per pixel, -1 outside the data cells) of the
-    template of an ``n``-cell marker at ``p`` px per cell (read-only)."""
-    size = int(round((n + 2 * QUIET_CELLS) * p))
-    centre_px = (np.arange(size) + 0.5) / p - QUIET_CELLS
-    cu, cv_ = np.meshgrid(centre_px, centre_px)
-    strip = (~((cu >= 0) & (cu < n) & (cv_ >= 0) & (cv_ < n))).astype(np.uint8)
-    inner = n - 2 * border
-    iu_c, iv_c = np.floor(cu).astype(np.int64) - border, np.floor(cv_).astype(np.int64) - border
-    in_data = (iu_c >= 0) & (iu_c < inner) & (iv_c >= 0) & (iv_c < inner)
-    data = np.where(in_data, iv_c * inner + iu_c, -1)  # data cell index of each pixel, -1 outside
-    for a in (strip, data):
-        a.setflags(write=False)
-    return strip, data
 
 
 @lru_cache(maxsize=64)
@@ -157,14 +109,6 @@ def _light_basis(h: int, w: int) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     for b in basis:
         b.setflags(write=False)
     return basis
-
-
-def _in_template_frame(crop: np.ndarray, W: np.ndarray, shape: Tuple[int, int]) -> np.ndarray:
-    """The photo crop warped into the template's frame by ``W`` (template -> crop); -1 where the
-    template falls outside the crop."""
-    h, w = shape
-    return cv2.warpPerspective(crop, W, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                               borderMode=cv2.BORDER_CONSTANT, borderValue=-1.0)
 
 
 def _design(template: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
@@ -193,7 +137,7 @@ def _photometric(crop: np.ndarray, template: np.ndarray, W: np.ndarray, keep: Op
     template pixels land in the photo.
     """
     h, w = template.shape
-    warped = _in_template_frame(crop, W, template.shape)
+    warped = in_template_frame(crop, W, template.shape)
     valid = warped >= 0
     use = valid if keep is None else (valid & keep)
     n_used = int(use.sum())
@@ -288,7 +232,7 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
     system per step). ``design``: the template's :func:`_design`, when cached (its light and
     template x light columns are the model's without the step)."""
     h, w = template.shape
-    warped = _in_template_frame(crop, W, template.shape)
+    warped = in_template_frame(crop, W, template.shape)
     use = warped >= 0
     if keep is not None:
         use &= keep
@@ -380,25 +324,15 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
     if not (cell_px > 0.5 and np.all(np.isfinite(quad))):
         return unrefined
     p = int(np.clip(round(cell_px), MIN_PX_PER_CELL, MAX_PX_PER_CELL))
-    sigma_t = blur_px * p / cell_px
-    # blur to a tenth of a template pixel: coarser steps made the fit jump with the marker's size
     template, strip, data, design = _template(np.ascontiguousarray(cells, dtype=bool).tobytes(), n, p,
-                                      int(round(sigma_t * 10)) * 10, border_bits)
+                                              blur_key(blur_px, p, cell_px), border_bits)
 
     # Crop around the marker with room for the quiet zone and the alignment to move.
-    pad = (QUIET_CELLS + 1.0) * cell_px + 3
-    height, width = gray.shape
-    c0 = max(int(math.floor(quad[:, 0].min() - pad)), 0)
-    r0 = max(int(math.floor(quad[:, 1].min() - pad)), 0)
-    c1 = min(int(math.ceil(quad[:, 0].max() + pad)) + 1, width)
-    r1 = min(int(math.ceil(quad[:, 1].max() + pad)) + 1, height)
-    if c1 - c0 < 4 or r1 - r0 < 4:
+    crop, origin = crop_around(gray, quad, (QUIET_CELLS + 1.0) * cell_px + 3)
+    if min(crop.shape) < 4:
         return unrefined
-    crop = gray[r0:r1, c0:c1].astype(np.float32)
-
-    to_template = _marker_to_template(p)
-    square = np.array([[0, 0], [n, 0], [n, n], [0, n]], dtype=np.float64)
-    src = cv2.perspectiveTransform(square.reshape(-1, 1, 2), to_template).reshape(4, 2)
+    c0, r0 = origin
+    src = square_in_template(n, p)
     local = quad - [c0, r0]
     # OpenCV's polygon sometimes cuts or stretches one corner by a cell (a grey quiet zone, a
     # stone); if its quad does not align, each corner in turn is replaced by the parallelogram

@@ -32,8 +32,9 @@ import numpy as np
 
 from . import dictionaries
 from .detect import mean_side
-from .refine import MIN_PX_PER_CELL, PHOTO_BLUR_PX, QUIET_CELLS
-from .refine import _in_template_frame, _marker_to_template, _sharp_template, _template_masks, align_marker
+from .refine import align_marker
+from .template import (MIN_PX_PER_CELL, PHOTO_BLUR_PX, QUIET_CELLS, blur_key, crop_around, in_template_frame,
+                       sharp_template, square_in_template, template_masks, template_size)
 from .types import MarkerDetection
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -74,7 +75,7 @@ def _stack(dictionary: str, border_bits: int, p: int, blur_key: int) -> Tuple[np
     data cell of each template pixel as a one-hot (h * w, cells) with the cells' pixel counts."""
     hyps = hypotheses(dictionary, border_bits)
     n = hyps[0][2].shape[0]
-    sharp = np.dstack([_sharp_template(cells.tobytes(), n, p) for _, _, cells in hyps]).astype(np.float32)
+    sharp = np.dstack([sharp_template(cells.tobytes(), n, p) for _, _, cells in hyps]).astype(np.float32)
     sigma = blur_key / 100.0
     if sigma > 0.05:  # OpenCV blurs at most 128 channels at once
         sharp = np.dstack([cv2.GaussianBlur(sharp[..., k:k + 128], (0, 0), sigma).reshape(*sharp.shape[:2], -1)
@@ -88,7 +89,7 @@ def _stack(dictionary: str, border_bits: int, p: int, blur_key: int) -> Tuple[np
     G[:, 1, 2] = G[:, 2, 1] = (T2 * T).sum(axis=1)
     G[:, 2, 2] = (T2 * T2).sum(axis=1)
     G += 1e-9 * np.eye(3)
-    _, data = _template_masks(n, p, border_bits)
+    _, data = template_masks(n, p, border_bits)
     labels = data.ravel()
     onehot = np.zeros((labels.size, int(labels.max()) + 1))
     inside = labels >= 0
@@ -113,19 +114,15 @@ def joint_fit(gray: np.ndarray, square: np.ndarray, dictionary: str, border_bits
     if not (cell_px > 0.5 and np.all(np.isfinite(square))):
         return None
     p = MIN_PX_PER_CELL  # enough to rank the hypotheses; the alignment works finer
-    sigma_t = PHOTO_BLUR_PX * p / cell_px
-    T, T2, G, onehot, counts = _stack(dictionary, border_bits, p, int(round(sigma_t * 10)) * 10)
-    size = int(round((n + 2 * QUIET_CELLS) * p))
-    corners = np.array([[0, 0], [n, 0], [n, n], [0, n]], dtype=np.float64)
-    src = cv2.perspectiveTransform(corners.reshape(-1, 1, 2), _marker_to_template(p)).reshape(4, 2)
+    T, T2, G, onehot, counts = _stack(dictionary, border_bits, p, blur_key(PHOTO_BLUR_PX, p, cell_px))
+    size = template_size(n, p)
+    src = square_in_template(n, p)
     # the template's frame reaches QUIET_CELLS beyond the square: crop with a cell to spare
-    pad = (QUIET_CELLS + 1.0) * cell_px + 2
-    height, width = gray.shape
-    c0, r0 = (max(int(math.floor(v - pad)), 0) for v in square.min(axis=0))
-    c1, r1 = int(math.ceil(square[:, 0].max() + pad)) + 1, int(math.ceil(square[:, 1].max() + pad)) + 1
-    crop = gray[r0:min(r1, height), c0:min(c1, width)].astype(np.float32)
-    W = cv2.getPerspectiveTransform(src.astype(np.float32), (square - (c0, r0)).astype(np.float32))
-    warped = _in_template_frame(crop, W, (size, size))
+    crop, origin = crop_around(gray, square, (QUIET_CELLS + 1.0) * cell_px + 2)
+    if min(crop.shape) < 2:
+        return None
+    W = cv2.getPerspectiveTransform(src.astype(np.float32), (square - origin).astype(np.float32))
+    warped = in_template_frame(crop, W, (size, size))
     if (warped < 0).any():
         return None
     y = warped.ravel().astype(np.float64)
