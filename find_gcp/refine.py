@@ -5,9 +5,10 @@ OpenCV's corners come from a polygon fitted to a thresholded contour, optionally
 inwards on burnt prints, because a corner is a poor feature: a few pixels, half of them blurred.
 Once the id is known, the whole marker is known: every cell edge, not only the four corners,
 says where it lies. So the marker's cell pattern, with a strip of its quiet zone, is rendered as
-a template (:mod:`find_gcp.template`) and aligned to the photo with a homography, maximising the enhanced correlation
-coefficient (Evangelidis & Psarakis 2008, ``cv2.findTransformECC``). ECC is invariant to
-brightness and contrast, so grey prints, shadow and burnt whites need no level estimates.
+a template (:mod:`find_gcp.template`) and aligned to the photo with a homography, maximising the
+enhanced correlation coefficient (Evangelidis & Psarakis 2008, ``cv2.findTransformECC``). ECC is
+invariant to brightness and contrast, so grey prints, shadow and burnt whites need no level
+estimates.
 
 The fit is then measured photometrically: the photo, warped into the template's frame, is
 regressed on the template (``photo = black + contrast * template``, both allowed to vary
