@@ -80,6 +80,16 @@ SIDE_BINS = ((9, 12), (12, 16), (16, 24), (24, 40), (40, 60))
 PRINTS = {"grey": (20.0, 95.0, 2.0), "white": (20.0, 235.0, 1.0)}  # black, white, quiet zone cells
 BURNS = ("none", "mild", "strong")
 FOREIGN = ("DICT_4X4_50", "DICT_5X5_50", "DICT_3X3_32")
+
+
+def shares_codes(a: str, b: str) -> bool:
+    """True when dictionaries ``a`` and ``b`` hold the same markers (one is the other's first
+    ids, as DICT_4X4_50 is DICT_4X4_100's): a "foreign" look-alike of one is a marker of the other."""
+    da, db = get_dictionary(a), get_dictionary(b)
+    if da.markerSize != db.markerSize:
+        return False
+    k = min(da.bytesList.shape[0], db.bytesList.shape[0])
+    return bool(np.array_equal(da.bytesList[:k], db.bytesList[:k]))
 NEGATIVE_EVERY = 8
 
 
@@ -248,7 +258,7 @@ def compose(k: int, seed: int, dictionary: str, size: Tuple[int, int], negative:
 
     lookalikes = []
     n_looks = int(rng.integers(8, 15)) if negative else int(rng.integers(3, 9)) if rng.random() < 0.8 else 0
-    foreign = [d for d in FOREIGN if d != dictionary]
+    foreign = [d for d in FOREIGN if not shares_codes(d, dictionary)]
     for j in range(n_looks):
         side_px = rng.uniform(10, 50)
         spot = _place(rng, cam, side_px, taken, lambda gsd: side_px * gsd * 1.1)

@@ -57,3 +57,19 @@ def test_extra_negatives_are_run_once_and_left_out_of_the_time():
     found, times = strata.run_methods({"m": method}, scenes, repeats=3)
     assert calls.count((4, 4)) == 3 and calls.count((6, 6)) == 1
     assert found["m"] == [[], []] and times["m"] >= 0
+
+
+@pytest.mark.parametrize("dictionary", ["DICT_4X4_100", "DICT_3X3_32"])
+def test_a_foreign_look_alike_is_never_one_of_the_surveys_markers(dictionary):
+    # DICT_4X4_50's markers are DICT_4X4_100's first 50: drawn as "foreign" look-alikes of a 4x4_100
+    # survey they were true markers scored as false reads
+    from find_gcp.dictionaries import info, marker_cells
+
+    survey = {np.rot90(marker_cells(dictionary, i), r).tobytes() for i in range(info(dictionary).n_markers)
+              for r in range(4)}
+    n = marker_cells(dictionary, 0).shape[0]
+    foreign = [la for k in range(48) for la in strata.compose(k, 1, dictionary, (1600, 1200))[5] if la.kind == "foreign"]
+    assert len(foreign) >= 10
+    for la in foreign:
+        cells = np.asarray(la.cells, dtype=bool)
+        assert cells.shape != (n, n) or cells.tobytes() not in survey
