@@ -39,8 +39,9 @@ logger = logging.getLogger(__name__)
 #: re-alignment, the tone term and the finer template blur; 4: the second look's upsampled pass;
 #: 5: a shadow's edge tried on clean reads too; 6: unread quads read again grown; 7: the paper pass;
 #: 8: the quarter-resolution blob pass; 9: the decode margin in a shadow's light;
-#: 10: the tighter misfit bar for reads under 12 px; 11: the template search)
-CACHE_VERSION = 11
+#: 10: the tighter misfit bar for reads under 12 px; 11: the template search; 12: the refined
+#: shadow edge's realignment, and DICT_4X4's id 17 spot-like)
+CACHE_VERSION = 12
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]

@@ -166,18 +166,22 @@ def marker_cells(value: Union[str, int], marker_id: int, border_bits: int = 1) -
     return cells
 
 
-#: a code whose white cells are one 4-connected clump of at most this many cells is "spot-like"
-SPOT_MAX_CELLS = 3
+#: a code whose white cells are one 4-connected clump within a block of this many cells a side
+#: is "spot-like"
+SPOT_BLOCK_CELLS = 2
 
 
 @lru_cache(maxsize=4096)
 def spot_like(value: Union[str, int], marker_id: int) -> bool:
-    """True when the marker's white cells are one small clump (:data:`SPOT_MAX_CELLS`): the
-    marker is then a dark square with one light spot, which is what many things on the ground
-    look like (a drain, a bucket, a look-alike print), so its read must fit more closely. In
-    Find-GCP's 3x3 set these are ids 12, 14 and 23."""
+    """True when the marker's white cells are one small clump, within a block of
+    :data:`SPOT_BLOCK_CELLS` x :data:`SPOT_BLOCK_CELLS` cells: the marker is then a dark square
+    with one light spot, which is what many things on the ground look like (a drain, a bucket,
+    a look-alike print), so its read must fit more closely. In Find-GCP's 3x3 set these are ids
+    12, 14 and 23; in the DICT_4X4 sets id 17 (a 2x2 block), which every dark square with one
+    light square spot near that place reads as."""
     bits = marker_bits(value, marker_id).astype(np.uint8)
-    if not 0 < int(bits.sum()) <= SPOT_MAX_CELLS:
+    rows, cols = np.nonzero(bits)
+    if not rows.size or max(np.ptp(rows), np.ptp(cols)) >= SPOT_BLOCK_CELLS:
         return False
     n_labels, _ = cv2.connectedComponents(bits, connectivity=4)
     return n_labels == 2  # the background and one clump

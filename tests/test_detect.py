@@ -190,15 +190,27 @@ def test_tiny_and_blank_images_give_nothing_and_do_not_fail(shape):
         assert detector.detect(np.full(shape, level, np.uint8)).detections == ()
 
 
-@pytest.mark.parametrize("marker_id", [12, 14, 23])
+@pytest.mark.parametrize("dictionary, spots", [("DICT_3X3_32", (12, 14, 23)), ("DICT_4X4_100", (17,)),
+                                               ("DICT_5X5_100", ())])
+def test_spot_like_ids_get_the_tighter_misfit_bar_in_every_dictionary(dictionary, spots):
+    detector = Detector(build_config(dictionary=dictionary))
+    bar = detector.config.max_cell_misfit
+    for marker_id in range(30):
+        expected = bar * (detect.SPOT_MISFIT_FACTOR if marker_id in spots else 1.0)
+        assert detector.misfit_bar(marker_id, 30.0) == pytest.approx(expected), marker_id
+        assert detector.misfit_bar(marker_id, 10.0) == pytest.approx(min(expected, bar * detect.SMALL_MISFIT_FACTOR))
+
+
+@pytest.mark.parametrize("dictionary, marker_id", [("DICT_3X3_32", 12), ("DICT_3X3_32", 14), ("DICT_3X3_32", 23),
+                                                   ("DICT_4X4_100", 17)])
 @pytest.mark.parametrize("side, blur", [(16, 0.8), (24, 1.2), (32, 1.2), (40, 0.5)])
-def test_spot_like_ids_are_still_read_when_printed(marker_id, side, blur):
+def test_spot_like_ids_are_still_read_when_printed(dictionary, marker_id, side, blur):
     # their tighter misfit bar must not lose real prints, small and blurred, grey or white
     for white, quiet in ((95.0, 2.0), (235.0, 1.0)):
-        view = render_marker_patch(side, (60.4, 59.7), size=(120, 120), marker_id=marker_id, dictionary="DICT_3X3_32",
+        view = render_marker_patch(side, (60.4, 59.7), size=(120, 120), marker_id=marker_id, dictionary=dictionary,
                                    rotation_deg=21, white=white, quiet_zone_cells=quiet, background="textured",
                                    effects=Effects(blur_sigma=blur, noise_sigma=2.0), seed=marker_id)
-        found = detect_markers(view.image, build_config(dictionary=99)).detections
+        found = detect_markers(view.image, build_config(dictionary=dictionary)).detections
         assert [d.marker_id for d in found] == [marker_id], (side, blur, white)
         assert found[0].fit_residual < 0.7 * 0.22
         assert centre_error(found[0], view.markers[0]) < 0.1

@@ -83,5 +83,9 @@ def test_spot_like_codes_are_one_small_clump_of_white_cells():
     spots = [i for i in range(32) if spot_like("DICT_3X3_32", i)]
     assert spots == [12, 14, 23]
     assert not spot_like("DICT_3X3_32", 9) and not spot_like("DICT_3X3_32", 27)
-    # no 4x4 or 5x5 code of the 50-id sets is that sparse
-    assert not any(spot_like("DICT_4X4_50", i) for i in range(50))
+    # DICT_4X4's id 17 is a 2x2 block of white cells, a light square spot; 62 has 3 white cells
+    # apart and 54 four that are no block; no 5x5 code of the 50-id set is that sparse
+    assert marker_bits("DICT_4X4_100", 17).sum() == 4
+    assert [i for i in range(100) if spot_like("DICT_4X4_100", i)] == [17]
+    assert marker_bits("DICT_4X4_100", 62).sum() == 3 and marker_bits("DICT_4X4_100", 54).sum() == 4
+    assert not any(spot_like("DICT_5X5_50", i) for i in range(50))
