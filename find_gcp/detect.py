@@ -157,6 +157,12 @@ SMALL_SIDE_PX = 12.0
 #: over the four (640 photos) false reads with a survey id 8 -> 5, all false reads 17 -> 11,
 #: markers found 6873 -> 6858
 SMALL_MISFIT_FACTOR = 0.66
+#: a read whose template does not align keeps OpenCV's corners, and its worst cell, measured
+#: there, may misfit by at most this (fraction of the contrast; 1 is a cell wholly the wrong
+#: colour): a read that neither aligns nor fits is no marker shown. On the strata bench (3x3,
+#: seeds 2-5) the 3 true markers of 6905 that did not align misfit 0.40-0.58 at OpenCV's corners;
+#: a light square spot on a grey print that a DICT_4X4_100 survey read as id 17 misfit 6.1
+UNALIGNED_MAX_MISFIT = 1.0
 
 #: find-gcp's own settings: validated and layered like the ArUco ones, never given to OpenCV
 OWN_SETTINGS = ("align_template", "min_decode_margin", "max_cell_misfit", "second_look", "template_search_ratio")
@@ -649,6 +655,10 @@ class Detector:
                     logger.debug("%s: marker %d at (%.1f, %.1f) dropped: worst cell misfit %.2f > %.2f", image or "image",
                                  marker_id, *quad_centre(quad), fit_residual, misfit)
                     return None
+            elif misfit is not None and alignment.data_residual > UNALIGNED_MAX_MISFIT:  # NaN: not measured
+                logger.debug("%s: marker %d at (%.1f, %.1f) dropped: not aligned, worst cell misfit %.2f at OpenCV's "
+                             "corners", image or "image", marker_id, *quad_centre(quad), alignment.data_residual)
+                return None
             if require_fit is not None and not (alignment.refined and alignment.residual <= require_fit):
                 return None
         margin, contrast = cell_levels(gray, quad, expected)

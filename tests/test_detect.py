@@ -214,3 +214,24 @@ def test_spot_like_ids_are_still_read_when_printed(dictionary, marker_id, side, 
         assert [d.marker_id for d in found] == [marker_id], (side, blur, white)
         assert found[0].fit_residual < 0.7 * 0.22
         assert centre_error(found[0], view.markers[0]) < 0.1
+
+
+def test_a_read_that_neither_aligns_nor_fits_at_opencvs_corners_is_dropped(monkeypatch):
+    # scene 114 of the strata bench (seed 1) on a DICT_4X4_100 survey: OpenCV 5.1 outlines this quad
+    # inside a grey look-alike's dark square, around its one light square spot, and reads id 17
+    # there; the template does not align (it moves 8 px towards the dark square's own edges) and
+    # misfits 6 times the contrast at OpenCV's corners
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+    import detect_strata as strata
+
+    scene = strata.make_scene((114, 1, "DICT_4X4_100", (1600, 1200), None, False))
+    quad = np.array([[289.0, 632.0], [319.0, 620.0], [329.0, 649.0], [299.0, 660.0]])
+    assert not any(np.hypot(*np.subtract(t.centre, quad.mean(axis=0))) < 30 for t in scene.truths)  # no marker there
+    detector = Detector(build_config(dictionary="DICT_4X4_100"))
+    assert detector.measure(scene.gray, quad, 17) is None
+    monkeypatch.setattr(detect, "UNALIGNED_MAX_MISFIT", np.inf)
+    read = detector.measure(scene.gray, quad, 17)
+    assert read is not None and read.fit_residual is None  # the margin alone would keep it
