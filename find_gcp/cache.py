@@ -40,7 +40,7 @@ logger = logging.getLogger(__name__)
 #: 5: a shadow's edge tried on clean reads too; 6: unread quads read again grown; 7: the paper pass;
 #: 8: the quarter-resolution blob pass; 9: the decode margin in a shadow's light;
 #: 10: the tighter misfit bar for reads under 12 px; 11: the template search; 12: the refined
-#: shadow edge's realignment, and DICT_4X4's id 17 spot-like)
+#: shadow edge's realignment, DICT_4X4's id 17 spot-like, the misfit bar of unaligned reads)
 CACHE_VERSION = 12
 
 #: (absolute path, size, mtime_ns)
