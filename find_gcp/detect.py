@@ -161,8 +161,11 @@ SMALL_MISFIT_FACTOR = 0.66
 #: there, may misfit by at most this (fraction of the contrast; 1 is a cell wholly the wrong
 #: colour): a read that neither aligns nor fits is no marker shown. On the strata bench (3x3,
 #: seeds 2-5) the 3 true markers of 6905 that did not align misfit 0.40-0.58 at OpenCV's corners;
-#: a light square spot on a grey print that a DICT_4X4_100 survey read as id 17 misfit 6.1
+#: a light square spot on a grey print that a DICT_4X4_100 survey read as id 17 misfit 6.1.
+#: Not for cells under :data:`UNALIGNED_MIN_CELL_PX`: the template's blur (``PHOTO_BLUR_PX``)
+#: smears cells of a pixel or so into grey, and a sharp 4x4 marker of 6 px misfits 1.6 there
 UNALIGNED_MAX_MISFIT = 1.0
+UNALIGNED_MIN_CELL_PX = 1.5
 
 #: find-gcp's own settings: validated and layered like the ArUco ones, never given to OpenCV
 OWN_SETTINGS = ("align_template", "min_decode_margin", "max_cell_misfit", "second_look", "template_search_ratio")
@@ -655,7 +658,8 @@ class Detector:
                     logger.debug("%s: marker %d at (%.1f, %.1f) dropped: worst cell misfit %.2f > %.2f", image or "image",
                                  marker_id, *quad_centre(quad), fit_residual, misfit)
                     return None
-            elif misfit is not None and alignment.data_residual > UNALIGNED_MAX_MISFIT:  # NaN: not measured
+            elif (misfit is not None and alignment.data_residual > UNALIGNED_MAX_MISFIT  # NaN: not measured
+                  and mean_side(quad) >= UNALIGNED_MIN_CELL_PX * len(expected)):
                 logger.debug("%s: marker %d at (%.1f, %.1f) dropped: not aligned, worst cell misfit %.2f at OpenCV's "
                              "corners", image or "image", marker_id, *quad_centre(quad), alignment.data_residual)
                 return None
