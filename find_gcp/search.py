@@ -71,8 +71,9 @@ def hypotheses(dictionary: str, border_bits: int) -> Tuple[Tuple[int, int, np.nd
 def _stack(dictionary: str, border_bits: int, p: int, blur_key: int) -> Tuple[np.ndarray, ...]:
     """What :func:`joint_fit` needs of every hypothesis at ``p`` px per cell and one blur (sigma
     in template px x 100), all read-only: the blurred templates ``T`` (H, h * w) and their
-    squares (the tone term), the normal matrices (H, 3, 3) of ``y = a + b T + c T**2``, and the
-    data cell of each template pixel as a one-hot (h * w, cells) with the cells' pixel counts."""
+    squares (the tone term), the normal matrices (H, 3, 3) of ``y = a + b T + c T**2``, the
+    template pixels that lie in data cells (indices), ``T`` and ``T**2`` there, and the data cell
+    of each of those pixels as a one-hot (pixels, cells) with the cells' pixel counts."""
     hyps = hypotheses(dictionary, border_bits)
     n = hyps[0][2].shape[0]
     sharp = np.dstack([sharp_template(cells.tobytes(), n, p) for _, _, cells in hyps]).astype(np.float32)
@@ -91,11 +92,11 @@ def _stack(dictionary: str, border_bits: int, p: int, blur_key: int) -> Tuple[np
     G += 1e-9 * np.eye(3)
     _, data = template_masks(n, p, border_bits)
     labels = data.ravel()
-    onehot = np.zeros((labels.size, int(labels.max()) + 1))
-    inside = labels >= 0
-    onehot[np.flatnonzero(inside), labels[inside]] = 1.0
+    inside = np.flatnonzero(labels >= 0)  # the misfits are the data cells': fit everywhere, judge there
+    onehot = np.zeros((inside.size, int(labels.max()) + 1))
+    onehot[np.arange(inside.size), labels[inside]] = 1.0
     counts = onehot.sum(axis=0)
-    out = (T, T2, G, onehot, counts)
+    out = (T, T2, G, inside, np.ascontiguousarray(T[:, inside]), np.ascontiguousarray(T2[:, inside]), onehot, counts)
     for a in out:
         a.setflags(write=False)
     return out
@@ -114,7 +115,8 @@ def joint_fit(gray: np.ndarray, square: np.ndarray, dictionary: str, border_bits
     if not (cell_px > 0.5 and np.all(np.isfinite(square))):
         return None
     p = MIN_PX_PER_CELL  # enough to rank the hypotheses; the alignment works finer
-    T, T2, G, onehot, counts = _stack(dictionary, border_bits, p, blur_key(PHOTO_BLUR_PX, p, cell_px))
+    T, T2, G, inside, T_in, T2_in, onehot, counts = _stack(dictionary, border_bits, p,
+                                                           blur_key(PHOTO_BLUR_PX, p, cell_px))
     size = template_size(n, p)
     src = square_in_template(n, p)
     # the template's frame reaches QUIET_CELLS beyond the square: crop with a cell to spare
@@ -129,7 +131,7 @@ def joint_fit(gray: np.ndarray, square: np.ndarray, dictionary: str, border_bits
     rhs = np.stack([np.full(len(hyps), y.sum()), T @ y, T2 @ y], axis=1)
     coef = np.linalg.solve(G, rhs[..., None])[..., 0]  # y = a + b T + c T**2, per hypothesis
     contrast = coef[:, 1] + coef[:, 2]
-    resid = (y - coef[:, :1] - coef[:, 1:2] * T - coef[:, 2:3] * T2) / np.maximum(contrast, 1.0)[:, None]
+    resid = (y[inside] - coef[:, :1] - coef[:, 1:2] * T_in - coef[:, 2:3] * T2_in) / np.maximum(contrast, 1.0)[:, None]
     worst = np.sqrt(((resid * resid) @ onehot / counts).max(axis=1))
     return np.where(contrast > 1.0, worst, math.inf)
 
