@@ -68,7 +68,8 @@ def test_a_foreign_look_alike_is_never_one_of_the_surveys_markers(dictionary):
     survey = {np.rot90(marker_cells(dictionary, i), r).tobytes() for i in range(info(dictionary).n_markers)
               for r in range(4)}
     n = marker_cells(dictionary, 0).shape[0]
-    foreign = [la for k in range(48) for la in strata.compose(k, 1, dictionary, (1600, 1200))[5] if la.kind == "foreign"]
+    looks = [la for k in range(48) for la in strata.compose(k, 1, dictionary, (1600, 1200))[5]]
+    foreign = [la for la in looks if la.kind == "foreign"]
     assert len(foreign) >= 10
     for la in foreign:
         cells = np.asarray(la.cells, dtype=bool)
