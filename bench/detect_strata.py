@@ -80,6 +80,7 @@ SIDE_BINS = ((9, 12), (12, 16), (16, 24), (24, 40), (40, 60))
 PRINTS = {"grey": (20.0, 95.0, 2.0), "white": (20.0, 235.0, 1.0)}  # black, white, quiet zone cells
 BURNS = ("none", "mild", "strong")
 FOREIGN = ("DICT_4X4_50", "DICT_5X5_50", "DICT_3X3_32")
+NEGATIVE_EVERY = 8
 
 
 def shares_codes(a: str, b: str) -> bool:
@@ -90,7 +91,6 @@ def shares_codes(a: str, b: str) -> bool:
         return False
     k = min(da.bytesList.shape[0], db.bytesList.shape[0])
     return bool(np.array_equal(da.bytesList[:k], db.bytesList[:k]))
-NEGATIVE_EVERY = 8
 
 
 @dataclass(frozen=True)

@@ -648,7 +648,8 @@ class Detector:
         expected = self.expected_cells(marker_id)
         fit_residual = None
         if self.config.align_template or require_fit is not None:
-            misfit = self.misfit_bar(marker_id, mean_side(quad))
+            side = mean_side(quad)
+            misfit = self.misfit_bar(marker_id, side)
             alignment = align_marker(gray, quad, expected, border_bits=self.border_bits,
                                      retry_corners=require_fit is None, misfit_bar=misfit, residual_bar=require_fit)
             quad = alignment.corners
@@ -659,7 +660,7 @@ class Detector:
                                  marker_id, *quad_centre(quad), fit_residual, misfit)
                     return None
             elif (misfit is not None and alignment.data_residual > UNALIGNED_MAX_MISFIT  # NaN: not measured
-                  and mean_side(quad) >= UNALIGNED_MIN_CELL_PX * len(expected)):
+                  and side >= UNALIGNED_MIN_CELL_PX * len(expected)):
                 logger.debug("%s: marker %d at (%.1f, %.1f) dropped: not aligned, worst cell misfit %.2f at OpenCV's "
                              "corners", image or "image", marker_id, *quad_centre(quad), alignment.data_residual)
                 return None
