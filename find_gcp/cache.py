@@ -40,8 +40,9 @@ logger = logging.getLogger(__name__)
 #: 5: a shadow's edge tried on clean reads too; 6: unread quads read again grown; 7: the paper pass;
 #: 8: the quarter-resolution blob pass; 9: the decode margin in a shadow's light;
 #: 10: the tighter misfit bar for reads under 12 px; 11: the template search; 12: the refined
-#: shadow edge's realignment, DICT_4X4's id 17 spot-like, the misfit bar of unaligned reads)
-CACHE_VERSION = 12
+#: shadow edge's realignment, DICT_4X4's id 17 spot-like, the misfit bar of unaligned reads;
+#: 13: the template search keeps the reads it found at an odd quarter turn)
+CACHE_VERSION = 13
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]

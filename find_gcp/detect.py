@@ -422,6 +422,18 @@ def mean_side(corners: np.ndarray) -> float:
     return (math.hypot(c - a, d - b) + math.hypot(e - c, f - d) + math.hypot(g - e, h - f) + math.hypot(a - g, b - h)) / 4
 
 
+def clockwise(quads: np.ndarray) -> np.ndarray:
+    """Quads (4, 2) or (N, 4, 2), a float copy with every quad's corners clockwise on screen, as
+    OpenCV orders a marker's: a counter-clockwise quad is the same outline seen mirrored, so its
+    corners 1 and 3 swap places (corner 0 stays first)."""
+    q = np.array(quads, dtype=np.float64)
+    flat = q.reshape(-1, 4, 2)
+    d1, d2 = flat[:, 1] - flat[:, 0], flat[:, 2] - flat[:, 1]
+    mirrored = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0] < 0  # image rows grow downwards
+    flat[mirrored] = flat[mirrored][:, [0, 3, 2, 1]]
+    return flat.reshape(q.shape)
+
+
 #: sub-samples per cell along each axis; an even count, so none falls on a cell's middle line,
 #: where a printed centre cross runs (``find-gcp markers --cross``)
 _SUB = 4

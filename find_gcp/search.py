@@ -31,7 +31,7 @@ import cv2
 import numpy as np
 
 from . import dictionaries
-from .detect import mean_side
+from .detect import clockwise, mean_side
 from .refine import align_marker
 from .template import (MIN_PX_PER_CELL, PHOTO_BLUR_PX, QUIET_CELLS, blur_key, crop_around, in_template_frame,
                        sharp_template, square_in_template, template_masks, template_size)
@@ -143,8 +143,8 @@ def _bar(detector: "Detector", marker_id: int, side_px: float) -> float:
 
 def search_outline(gray: np.ndarray, outline: np.ndarray, detector: "Detector",
                    image: str = "") -> Optional[MarkerDetection]:
-    """The marker whose template alone fits inside a print's paper ``outline`` (4 corners),
-    or None; see the module text."""
+    """The marker whose template alone fits inside a print's paper ``outline`` (4 corners,
+    starting at any of them, either way round), or None; see the module text."""
     from .second_look import MAX_FIT_RESIDUAL
 
     ratio = detector.config.template_search_ratio
@@ -153,7 +153,7 @@ def search_outline(gray: np.ndarray, outline: np.ndarray, detector: "Detector",
     if not ratio or len(hyps) < 2:  # no search, nothing to search, or no runner-up to beat
         return None
     n = hyps[0][2].shape[0]
-    outline = np.asarray(outline, dtype=np.float64).reshape(4, 2)
+    outline = clockwise(np.asarray(outline, dtype=np.float64).reshape(4, 2))  # the hypotheses are turns, not mirrors
     centre = outline.mean(axis=0)
     square = centre + (outline - centre) * (n / (n + 2 * QUIET_SHRINK_CELLS))
     rough = joint_fit(gray, square, dictionary, border_bits)
@@ -172,9 +172,10 @@ def search_outline(gray: np.ndarray, outline: np.ndarray, detector: "Detector",
     marker_id, turn = hyps[k][0], hyps[k][1]
     if not (best <= _bar(detector, marker_id, mean_side(a.corners)) and best <= ratio * runner_up):
         return None
-    # the cells were turned ``turn`` times by np.rot90 to fit the square's corners in the order
-    # given: the marker's own first corner (OpenCV's order) is the square's corner ``turn``
-    own = np.roll(a.corners, -turn, axis=0)
+    # the cells were turned ``turn`` times by np.rot90 (a quarter turn anticlockwise as the photo
+    # shows it) to fit the square's corners in the order given: the marker's own first corner
+    # (OpenCV's order, clockwise from its top left) is the square's corner ``-turn`` (mod 4)
+    own = np.roll(a.corners, turn, axis=0)
     d = detector.measure(gray, own, marker_id, image, require_fit=MAX_FIT_RESIDUAL, check_margin=False)
     if d is not None:
         logger.debug("%s: marker %d at (%.1f, %.1f) found by template search: worst cell %.3f, runner-up %.3f",

@@ -55,7 +55,7 @@ import cv2
 import numpy as np
 
 from . import dictionaries
-from .detect import mean_side, normalise_output, sample_cells_of
+from .detect import clockwise, mean_side, normalise_output, sample_cells_of
 from .search import search_outline
 from .types import MarkerDetection
 
@@ -133,10 +133,7 @@ def read_quads(gray: np.ndarray, quads: Sequence[np.ndarray], dictionary: str, b
     """:func:`read_quad` of many quads, their cells sampled together."""
     if not len(quads):
         return []
-    q = np.asarray(quads, dtype=np.float64).reshape(-1, 4, 2).copy()
-    d1, d2 = q[:, 1] - q[:, 0], q[:, 2] - q[:, 1]
-    mirrored = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0] < 0  # counter-clockwise on screen: seen mirrored
-    q[mirrored] = q[mirrored][:, [0, 3, 2, 1]]
+    q = clockwise(np.asarray(quads, dtype=np.float64).reshape(-1, 4, 2))  # counter-clockwise: seen mirrored
     n = _marker_size(dictionary) + 2 * border_bits
     reads, ring_light, _ = _read_cells(gray, q, dictionary, n, border_bits)
     unread = [i for i in range(len(q)) if reads[i] is None]

@@ -235,3 +235,16 @@ def test_a_read_that_neither_aligns_nor_fits_at_opencvs_corners_is_dropped(monke
     monkeypatch.setattr(detect, "UNALIGNED_MAX_MISFIT", np.inf)
     read = detector.measure(scene.gray, quad, 17)
     assert read is not None and read.fit_residual is None  # the margin alone would keep it
+
+
+def test_clockwise_puts_a_quads_corners_in_opencvs_turn():
+    from find_gcp.detect import clockwise
+
+    screen = np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float)  # clockwise on screen (rows down)
+    mirrored = screen[[0, 3, 2, 1]]
+    assert np.array_equal(clockwise(screen), screen)
+    assert np.array_equal(clockwise(mirrored), screen)
+    both = clockwise(np.stack([mirrored, np.roll(screen, 1, axis=0)]))
+    assert both.shape == (2, 4, 2)
+    assert np.array_equal(both[0], screen) and np.array_equal(both[1], np.roll(screen, 1, axis=0))
+    assert np.array_equal(mirrored, screen[[0, 3, 2, 1]])  # the input is left alone

@@ -65,3 +65,32 @@ def test_the_search_ratio_is_a_setting_checked_like_the_others():
     for bad in (1.0, -0.1, "much"):
         with pytest.raises(ConfigError, match="templateSearchRatio|template_search_ratio"):
             build_config(overrides={"templateSearchRatio": bad})
+
+
+def test_a_print_is_read_from_its_outline_whichever_corner_the_outline_starts_at(burnt):
+    # the paper outline's first corner is wherever the contour started: the hypotheses' quarter
+    # turns absorb that, and the read must come back in the marker's own corner order each time
+    # (an odd turn used to be undone the wrong way round, which lost the read); an outline the
+    # other way round is the same outline. Reads near their bars may fall either side of them
+    # as the template's pixels land differently, so not every order need read every marker
+    drone = Detector(build_config(dictionary=99))
+    n = 5  # cells across a 3x3 marker's black square; a white print's quiet zone is one more each side
+    orders = [(start, way) for start in range(4) for way in (1, -1)]
+    read = dict.fromkeys(orders, 0)
+    checked = 0
+    for gray, view in burnt:
+        for m in view.visible_markers():
+            corners = np.asarray(m.corners, dtype=np.float64)
+            centre = corners.mean(axis=0)
+            outline = centre + (corners - centre) * (n + 2) / n
+            if search.search_outline(gray, outline, drone) is None:
+                continue  # not one the search reads: blurred past the bar, or spot-like
+            checked += 1
+            for start, way in orders:
+                d = search.search_outline(gray, np.roll(outline, -start, axis=0)[::way], drone)
+                if d is not None:
+                    assert d.marker_id == m.marker_id, (m.marker_id, start, way)
+                    assert np.abs(np.asarray(d.corners) - corners).max() < 1.0, (m.marker_id, start, way)
+                    read[start, way] += 1
+    assert checked >= 30, checked
+    assert min(read.values()) >= 0.9 * checked, (read, checked)
