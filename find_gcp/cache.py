@@ -41,8 +41,9 @@ logger = logging.getLogger(__name__)
 #: 8: the quarter-resolution blob pass; 9: the decode margin in a shadow's light;
 #: 10: the tighter misfit bar for reads under 12 px; 11: the template search; 12: the refined
 #: shadow edge's realignment, DICT_4X4's id 17 spot-like, the misfit bar of unaligned reads;
-#: 13: the template search keeps the reads it found at an odd quarter turn)
-CACHE_VERSION = 13
+#: 13: the template search keeps the reads it found at an odd quarter turn; 14: its blurrier
+#: second search in dictionaries whose ids are 3 cells apart)
+CACHE_VERSION = 14
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]

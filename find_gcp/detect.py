@@ -31,6 +31,7 @@ import numpy as np
 from . import dictionaries
 from .errors import ConfigError
 from .refine import align_marker, shadow_steps
+from .template import PHOTO_BLUR_PX
 from .types import ImageResult, MarkerDetection, Problem
 
 logger = logging.getLogger(__name__)
@@ -652,18 +653,21 @@ class Detector:
         return bar * factor
 
     def measure(self, gray: np.ndarray, quad: np.ndarray, marker_id: int, image: str = "",
-                require_fit: Optional[float] = None, check_margin: bool = True) -> Optional[MarkerDetection]:
+                require_fit: Optional[float] = None, check_margin: bool = True,
+                blur_px: float = PHOTO_BLUR_PX) -> Optional[MarkerDetection]:
         """Refine (if configured) and score one read; None when it fails the decode margin, or
         when ``require_fit`` is given and the template does not align with at most that residual.
         ``check_margin=False`` reports the decode margin without requiring it (the template
-        search, :mod:`find_gcp.search`, has its own)."""
+        search, :mod:`find_gcp.search`, has its own); ``blur_px`` is the template's blur (the
+        search's second try blurs it more)."""
         expected = self.expected_cells(marker_id)
         fit_residual = None
         if self.config.align_template or require_fit is not None:
             side = mean_side(quad)
             misfit = self.misfit_bar(marker_id, side)
             alignment = align_marker(gray, quad, expected, border_bits=self.border_bits,
-                                     retry_corners=require_fit is None, misfit_bar=misfit, residual_bar=require_fit)
+                                     retry_corners=require_fit is None, misfit_bar=misfit, residual_bar=require_fit,
+                                     blur_px=blur_px)
             quad = alignment.corners
             if alignment.refined and math.isfinite(alignment.data_residual):
                 fit_residual = alignment.data_residual

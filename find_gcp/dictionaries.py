@@ -19,7 +19,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import List, Tuple, Union
+from typing import List, Optional, Tuple, Union
 
 import cv2
 import numpy as np
@@ -185,6 +185,32 @@ def spot_like(value: Union[str, int], marker_id: int) -> bool:
         return False
     n_labels, _ = cv2.connectedComponents(bits, connectivity=4)
     return n_labels == 2  # the background and one clump
+
+
+@lru_cache(maxsize=32)
+def min_distance(value: Union[str, int], first: Optional[int] = None) -> int:
+    """The fewest cells in which two ids differ in any turn, or one id from itself turned (a
+    marker is read in whichever turn fits; 0 when some id looks the same turned): 1 in the 3x3
+    set, where one misread cell is another id, 3 in DICT_4X4_100. Among the ``first`` ids only,
+    when given. Counted from the bits, so it does not depend on the OpenCV version (whose
+    ``maxCorrectionBits`` differs between 4.8 and 5.x for some sets)."""
+    name = resolve_name(value)
+    n = info(name).n_markers if first is None else min(first, info(name).n_markers)
+    ids = np.stack([marker_bits(name, i).astype(bool) for i in range(n)])  # (n, k, k)
+    weights = 1 << np.arange(ids[0].size, dtype=np.uint64)
+    codes = [(np.rot90(ids, turn, axes=(1, 2)).reshape(n, -1) * weights).sum(axis=1, dtype=np.uint64)
+             for turn in range(4)]
+    popcount = np.array([bin(b).count("1") for b in range(256)], dtype=np.uint8)
+    best = ids[0].size
+    for turn, turned in enumerate(codes):
+        for start in range(0, n, 256):  # a block of ids against every id, as bytes
+            xor = codes[0][start:start + 256, None] ^ turned[None, :]
+            d = popcount[xor.view(np.uint8)].reshape(*xor.shape, 8).sum(axis=2)
+            if turn == 0:
+                block = np.arange(start, min(start + 256, n))
+                d[block - start, block] = ids[0].size  # an id is not another id
+            best = min(best, int(d.min()))
+    return best
 
 
 def info(value: Union[str, int]) -> DictionaryInfo:

@@ -15,9 +15,16 @@ any other id's does. So the paper outlines of prints that no marker explains are
    cell misfits by at most ``DetectorConfig.template_search_ratio`` (``templateSearchRatio``,
    0.6 in the drone preset) of the runner-up's: the template margin that stands in for the
    decode margin, which such a print fails by construction.
+4. when nothing is kept, the search runs once more with the templates blurred as a blurred photo
+   shows a print (:data:`BLURRED_PX` instead of ``PHOTO_BLUR_PX``), whose cells misfit the sharper
+   template past their bar, and with a tighter ratio (:data:`BLURRED_RATIO_SHARE`); only where
+   the searched ids are :data:`BLURRED_MIN_DISTANCE` cells apart or more (DICT_4X4_100 and other
+   sets that correct a cell, not the 3x3 set) and the square is not small
+   (:data:`BLURRED_MIN_SIDE_PX`).
 
 The read is then measured like any second-look read (``Detector.measure`` with the template
-fit required) except for the decode margin, which is reported as the cells show it (often 0).
+fit required, and the template blurred as the search found it) except for the decode margin,
+which is reported as the cells show it (often 0).
 """
 
 from __future__ import annotations
@@ -48,6 +55,25 @@ SEARCH_TOP = 3
 SEARCH_REACH = 2.0
 #: ids searched, the first of the dictionary (4 turns each): the joint fit grows with them
 SEARCH_MAX_IDS = 100
+#: the template blur (px) of a second search, for photos blurrier than most: a blurred print's
+#: cells fit the sharper template (``PHOTO_BLUR_PX``) too poorly to clear their bar. On the strata
+#: bench's DICT_4X4_100 seed 2, its 48 photos blurred by a 1.2 px gaussian: 12-16 px markers
+#: found 30 -> 67 of 115, false reads 2 = 2 (at 1.0: 57; at 1.4: 72, and false reads 4)...
+BLURRED_PX = 1.2
+#: ...only in dictionaries whose searched ids differ in at least this many cells, in any turn
+#: (``dictionaries.min_distance``): with more freedom to fit, a look-alike in the 3x3 set, where a
+#: quarter of all patterns are some id, fits one (seeds 2-5: 60 more markers, 4 more false reads),
+#: in DICT_4X4_100 it seldom does...
+BLURRED_MIN_DISTANCE = 3
+#: ...and not on squares with sides under this (px): at two pixels to a 4x4 cell, blurred, a
+#: true marker of another id fits it (false reads 2 -> 5 on those photos without this). The
+#: blurrier templates look more alike, so the best must beat the runner-up by more: by
+#: ``templateSearchRatio`` x :data:`BLURRED_RATIO_SHARE` (0.5 at the drone preset's 0.6). On seeds
+#: 2 and 3 (400 photos) the blurrier search found 122 markers and 2 false reads, at ratios 0.54
+#: and 0.58; at 0.5 it keeps 111 of the markers and neither false read: over those photos 3172 ->
+#: 3282 markers of 3930, false reads 26 = 26, about 10 % more time
+BLURRED_MIN_SIDE_PX = 12.0
+BLURRED_RATIO_SHARE = 5 / 6
 #: the quiet zone taken off a paper outline to start at the black square, cells: one, as on a
 #: white print (5 of 7 cells of a 3x3 marker); the alignment moves a corner up to a cell, which
 #: reaches a grey print's two
@@ -102,11 +128,12 @@ def _stack(dictionary: str, border_bits: int, p: int, blur_key: int) -> Tuple[np
     return out
 
 
-def joint_fit(gray: np.ndarray, square: np.ndarray, dictionary: str, border_bits: int) -> Optional[np.ndarray]:
+def joint_fit(gray: np.ndarray, square: np.ndarray, dictionary: str, border_bits: int,
+              blur_px: float = PHOTO_BLUR_PX) -> Optional[np.ndarray]:
     """Worst data cell's misfit (fraction of the contrast) of every hypothesis at ``square``
-    (4 corners, the black square, as given): the photo regressed on each blurred template and
-    its square (the tone term); inf where the fit has no contrast. None when ``square`` is too
-    small or runs off the photo."""
+    (4 corners, the black square, as given): the photo regressed on each template, blurred by
+    ``blur_px``, and its square (the tone term); inf where the fit has no contrast. None when
+    ``square`` is too small or runs off the photo."""
     hyps = hypotheses(dictionary, border_bits)
     if not hyps:
         return None
@@ -116,7 +143,7 @@ def joint_fit(gray: np.ndarray, square: np.ndarray, dictionary: str, border_bits
         return None
     p = MIN_PX_PER_CELL  # enough to rank the hypotheses; the alignment works finer
     T, T2, G, inside, T_in, T2_in, onehot, counts = _stack(dictionary, border_bits, p,
-                                                           blur_key(PHOTO_BLUR_PX, p, cell_px))
+                                                           blur_key(blur_px, p, cell_px))
     size = template_size(n, p)
     src = square_in_template(n, p)
     # the template's frame reaches QUIET_CELLS beyond the square: crop with a cell to spare
@@ -145,18 +172,31 @@ def search_outline(gray: np.ndarray, outline: np.ndarray, detector: "Detector",
                    image: str = "") -> Optional[MarkerDetection]:
     """The marker whose template alone fits inside a print's paper ``outline`` (4 corners,
     starting at any of them, either way round), or None; see the module text."""
-    from .second_look import MAX_FIT_RESIDUAL
-
-    ratio = detector.config.template_search_ratio
     dictionary, border_bits = detector.config.dictionary, detector.border_bits
     hyps = hypotheses(dictionary, border_bits)
-    if not ratio or len(hyps) < 2:  # no search, nothing to search, or no runner-up to beat
+    if not detector.config.template_search_ratio or len(hyps) < 2:  # no search, or no runner-up to beat
         return None
     n = hyps[0][2].shape[0]
     outline = clockwise(np.asarray(outline, dtype=np.float64).reshape(4, 2))  # the hypotheses are turns, not mirrors
     centre = outline.mean(axis=0)
     square = centre + (outline - centre) * (n / (n + 2 * QUIET_SHRINK_CELLS))
-    rough = joint_fit(gray, square, dictionary, border_bits)
+    ratio = detector.config.template_search_ratio
+    d = _search(gray, square, detector, image, PHOTO_BLUR_PX, ratio)
+    if (d is None and mean_side(square) >= BLURRED_MIN_SIDE_PX
+            and dictionaries.min_distance(dictionary, SEARCH_MAX_IDS) >= BLURRED_MIN_DISTANCE):
+        d = _search(gray, square, detector, image, BLURRED_PX, ratio * BLURRED_RATIO_SHARE)
+    return d
+
+
+def _search(gray: np.ndarray, square: np.ndarray, detector: "Detector", image: str,
+            blur_px: float, ratio: float) -> Optional[MarkerDetection]:
+    """:func:`search_outline` at the black ``square`` (its first guess) with templates blurred
+    by ``blur_px``; the best must misfit by at most ``ratio`` of the runner-up's."""
+    from .second_look import MAX_FIT_RESIDUAL
+
+    dictionary, border_bits = detector.config.dictionary, detector.border_bits
+    hyps = hypotheses(dictionary, border_bits)
+    rough = joint_fit(gray, square, dictionary, border_bits, blur_px)
     if rough is None:
         return None
     order = [int(k) for k in np.argsort(rough)[:SEARCH_TOP]]
@@ -165,7 +205,7 @@ def search_outline(gray: np.ndarray, outline: np.ndarray, detector: "Detector",
     fits = []
     for k in order:
         marker_id, turn, cells = hyps[k]
-        a = align_marker(gray, square, cells, border_bits=border_bits, retry_corners=False)
+        a = align_marker(gray, square, cells, border_bits=border_bits, retry_corners=False, blur_px=blur_px)
         fits.append((a.data_residual if a.refined and math.isfinite(a.data_residual) else math.inf, k, a))
     fits.sort(key=lambda f: f[0])
     (best, k, a), runner_up = fits[0], fits[1][0]
@@ -176,8 +216,9 @@ def search_outline(gray: np.ndarray, outline: np.ndarray, detector: "Detector",
     # shows it) to fit the square's corners in the order given: the marker's own first corner
     # (OpenCV's order, clockwise from its top left) is the square's corner ``-turn`` (mod 4)
     own = np.roll(a.corners, turn, axis=0)
-    d = detector.measure(gray, own, marker_id, image, require_fit=MAX_FIT_RESIDUAL, check_margin=False)
+    d = detector.measure(gray, own, marker_id, image, require_fit=MAX_FIT_RESIDUAL, check_margin=False,
+                         blur_px=blur_px)
     if d is not None:
-        logger.debug("%s: marker %d at (%.1f, %.1f) found by template search: worst cell %.3f, runner-up %.3f",
-                     image or "image", marker_id, d.col, d.row, best, runner_up)
+        logger.debug("%s: marker %d at (%.1f, %.1f) found by template search (blur %.1f px): worst cell %.3f, "
+                     "runner-up %.3f", image or "image", marker_id, d.col, d.row, blur_px, best, runner_up)
     return d

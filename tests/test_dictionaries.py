@@ -89,3 +89,16 @@ def test_spot_like_codes_are_one_small_clump_of_white_cells():
     assert [i for i in range(100) if spot_like("DICT_4X4_100", i)] == [17]
     assert marker_bits("DICT_4X4_100", 62).sum() == 3 and marker_bits("DICT_4X4_100", 54).sum() == 4
     assert not any(spot_like("DICT_5X5_50", i) for i in range(50))
+
+
+def _distance_by_brute_force(name, n):
+    bits = [dictionaries.marker_bits(name, i).astype(bool) for i in range(n)]
+    return min(int((bits[i] != np.rot90(bits[j], turn)).sum())
+               for i in range(n) for j in range(n) for turn in range(4) if (i, turn) != (j, 0))
+
+
+@pytest.mark.parametrize("name, n, expected", [("DICT_3X3_32", None, 1), ("DICT_4X4_50", None, 4),
+                                               ("DICT_4X4_100", None, 3), ("DICT_4X4_1000", 100, 3)])
+def test_min_distance_counts_the_cells_between_ids_in_any_turn(name, n, expected):
+    assert dictionaries.min_distance(name, n) == expected
+    assert _distance_by_brute_force(name, n or dictionaries.info(name).n_markers) == expected

@@ -94,3 +94,49 @@ def test_a_print_is_read_from_its_outline_whichever_corner_the_outline_starts_at
                     read[start, way] += 1
     assert checked >= 30, checked
     assert min(read.values()) >= 0.9 * checked, (read, checked)
+
+
+@pytest.fixture(scope="module")
+def blurred_4x4():
+    # white 4x4 prints of 13-18 px, blurred by a 1.2 px gaussian, among look-alikes of every kind
+    return [_scene(seed, n_markers=6, side_px=(13, 18), blur_sigma=1.2, grey_prints=False, lookalikes=10,
+                   dictionary="DICT_4X4_100", foreign=("DICT_5X5_50",)) for seed in range(12)]
+
+
+def test_blurred_4x4_prints_are_found_by_the_blurrier_second_search(blurred_4x4, monkeypatch):
+    drone = Detector(build_config(dictionary="DICT_4X4_100"))
+    with_second = [drone.detect(gray).detections for gray, _ in blurred_4x4]
+    monkeypatch.setattr(search, "BLURRED_MIN_DISTANCE", 99)  # no dictionary qualifies: one search
+    one_search = [drone.detect(gray).detections for gray, _ in blurred_4x4]
+    added = 0
+    for (gray, view), dets, dets_one in zip(blurred_4x4, with_second, one_search):
+        truth = {m.marker_id: m for m in view.visible_markers()}
+        before = {_key(d) for d in dets_one}
+        assert before <= {_key(d) for d in dets}  # nothing lost
+        for d in dets:
+            if _key(d) in before:
+                continue
+            added += 1
+            m = truth.get(d.marker_id)
+            assert m is not None, f"the blurrier search read id {d.marker_id}, which is not in the photo"
+            assert np.hypot(d.col - m.centre[0], d.row - m.centre[1]) < 0.5
+            assert np.abs(np.asarray(d.corners) - np.asarray(m.corners)).max() < 1.0
+    n_markers = sum(len(view.visible_markers()) for _, view in blurred_4x4)
+    assert added >= 5, (added, n_markers)  # 9 of 72 when this was written
+
+
+def test_the_blurrier_search_runs_only_where_ids_are_cells_apart_and_squares_not_small(monkeypatch):
+    blurs = []
+    real = search._search
+    monkeypatch.setattr(search, "_search", lambda *a: blurs.append(a[4]) or real(*a))
+    gray = np.full((200, 200), 128, np.uint8)
+    gray[60:140, 60:140] = 40  # a dark square on its paper: no id fits it
+    outline = np.array([[50, 50], [150, 50], [150, 150], [50, 150]], float)
+    for dictionary, searches in (("DICT_3X3_32", 1), ("DICT_4X4_100", 2)):  # ids 1 and 3 cells apart
+        blurs.clear()
+        assert search.search_outline(gray, outline, Detector(build_config(dictionary=dictionary))) is None
+        assert len(blurs) == searches, (dictionary, blurs)
+    blurs.clear()
+    small = 75 + (outline - 100) * 0.15  # a 15 px outline: a 4x4 square of 11 px
+    search.search_outline(gray, small, Detector(build_config(dictionary="DICT_4X4_100")))
+    assert blurs == [search.PHOTO_BLUR_PX], blurs

@@ -115,9 +115,10 @@ def test_sample_flight_every_visible_marker_found_only_with_the_second_look(samp
 
 
 def _scene(seed, *, stones=False, lookalikes=0, n_markers=6, side_px=(22, 34), blur_sigma=0.6, grey_prints=True,
-           sun_burn=0.0, big_stones=False):
-    """A nadir photo of grey and white 3x3 markers (white only without ``grey_prints``),
-    optionally stones on their quiet zones and look-alikes of every kind on the ground.
+           sun_burn=0.0, big_stones=False, dictionary="DICT_3X3_32", foreign=("DICT_4X4_50", "DICT_5X5_50")):
+    """A nadir photo of grey and white markers, ids 0.. (white only without ``grey_prints``),
+    optionally stones on their quiet zones and look-alikes of every kind on the ground (the
+    "foreign" ones markers of the ``foreign`` dictionaries: leave out any that shares the survey's codes).
     ``big_stones``: each stone dark and 2.4 cells in radius, out across the quiet zone from the
     middle of one edge and a tenth of a cell into the black border, like the strata bench's."""
     from find_gcp.synthetic.camera import Camera
@@ -133,7 +134,7 @@ def _scene(seed, *, stones=False, lookalikes=0, n_markers=6, side_px=(22, 34), b
         side = float(rng.uniform(*side_px)) * gsd
         x, y = -15 + (k % 3) * 15, -7 + (k // 3) * 14
         grey = grey_prints and k % 2 == 0
-        spec = MarkerSpec(k, x, y, side_m=side, rotation_deg=float(rng.uniform(0, 360)), dictionary="DICT_3X3_32",
+        spec = MarkerSpec(k, x, y, side_m=side, rotation_deg=float(rng.uniform(0, 360)), dictionary=dictionary,
                           white=95.0 if grey else 235.0, quiet_zone_cells=2.0 if grey else 1.0)
         specs.append(spec)
         if stones and big_stones:
@@ -151,7 +152,7 @@ def _scene(seed, *, stones=False, lookalikes=0, n_markers=6, side_px=(22, 34), b
     for k in range(lookalikes):
         x, y = -18 + (k % 5) * 9, 13 - (k // 5) * 26
         fakes.append(random_lookalike(rng, x, y, float(rng.uniform(*side_px)) * gsd,
-                                      kind=LOOKALIKE_KINDS[k % len(LOOKALIKE_KINDS)]))
+                                      kind=LOOKALIKE_KINDS[k % len(LOOKALIKE_KINDS)], foreign=foreign))
     view = render_view(cam, specs, seed=seed, occluders=occluders, lookalikes=fakes,
                        effects=Effects(blur_sigma=blur_sigma, noise_sigma=2.0, jpeg_quality=90, sun_burn=sun_burn))
     return cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY), view
