@@ -70,8 +70,10 @@ BLURRED_MIN_DISTANCE = 3
 #: blurrier templates look more alike, so the best must beat the runner-up by more: by
 #: ``templateSearchRatio`` x :data:`BLURRED_RATIO_SHARE` (0.5 at the drone preset's 0.6). On seeds
 #: 2 and 3 (400 photos) the blurrier search found 122 markers and 2 false reads, at ratios 0.54
-#: and 0.58; at 0.5 it keeps 111 of the markers and neither false read: over those photos 3172 ->
-#: 3282 markers of 3930, false reads 26 = 26, about 10 % more time
+#: and 0.58; at 0.5 it keeps 111 of the markers and neither false read. Its runner-up must have
+#: aligned, too: on seed 1 a blurred grey print with a stone on its quiet zone read as a wrong
+#: id whose two rivals did not align (on seeds 2-3 that rule costs 3 markers). Over those 400
+#: photos: 3172 -> 3279 markers of 3930, false reads 26 = 26, 10-15 % more time
 BLURRED_MIN_SIDE_PX = 12.0
 BLURRED_RATIO_SHARE = 5 / 6
 #: the quiet zone taken off a paper outline to start at the black square, cells: one, as on a
@@ -184,14 +186,16 @@ def search_outline(gray: np.ndarray, outline: np.ndarray, detector: "Detector",
     d = _search(gray, square, detector, image, PHOTO_BLUR_PX, ratio)
     if (d is None and mean_side(square) >= BLURRED_MIN_SIDE_PX
             and dictionaries.min_distance(dictionary, SEARCH_MAX_IDS) >= BLURRED_MIN_DISTANCE):
-        d = _search(gray, square, detector, image, BLURRED_PX, ratio * BLURRED_RATIO_SHARE)
+        d = _search(gray, square, detector, image, BLURRED_PX, ratio * BLURRED_RATIO_SHARE, aligned_runner_up=True)
     return d
 
 
 def _search(gray: np.ndarray, square: np.ndarray, detector: "Detector", image: str,
-            blur_px: float, ratio: float) -> Optional[MarkerDetection]:
+            blur_px: float, ratio: float, aligned_runner_up: bool = False) -> Optional[MarkerDetection]:
     """:func:`search_outline` at the black ``square`` (its first guess) with templates blurred
-    by ``blur_px``; the best must misfit by at most ``ratio`` of the runner-up's."""
+    by ``blur_px``; the best must misfit by at most ``ratio`` of the runner-up's, and with
+    ``aligned_runner_up`` the runner-up must have aligned (a margin over a hypothesis that did
+    not align was never measured)."""
     from .second_look import MAX_FIT_RESIDUAL
 
     dictionary, border_bits = detector.config.dictionary, detector.border_bits
@@ -210,7 +214,8 @@ def _search(gray: np.ndarray, square: np.ndarray, detector: "Detector", image: s
     fits.sort(key=lambda f: f[0])
     (best, k, a), runner_up = fits[0], fits[1][0]
     marker_id, turn = hyps[k][0], hyps[k][1]
-    if not (best <= _bar(detector, marker_id, mean_side(a.corners)) and best <= ratio * runner_up):
+    if not (best <= _bar(detector, marker_id, mean_side(a.corners)) and best <= ratio * runner_up
+            and (math.isfinite(runner_up) or not aligned_runner_up)):
         return None
     # the cells were turned ``turn`` times by np.rot90 (a quarter turn anticlockwise as the photo
     # shows it) to fit the square's corners in the order given: the marker's own first corner

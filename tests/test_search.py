@@ -128,7 +128,7 @@ def test_blurred_4x4_prints_are_found_by_the_blurrier_second_search(blurred_4x4,
 def test_the_blurrier_search_runs_only_where_ids_are_cells_apart_and_squares_not_small(monkeypatch):
     blurs = []
     real = search._search
-    monkeypatch.setattr(search, "_search", lambda *a: blurs.append(a[4]) or real(*a))
+    monkeypatch.setattr(search, "_search", lambda *a, **kw: blurs.append(a[4]) or real(*a, **kw))
     gray = np.full((200, 200), 128, np.uint8)
     gray[60:140, 60:140] = 40  # a dark square on its paper: no id fits it
     outline = np.array([[50, 50], [150, 50], [150, 150], [50, 150]], float)
@@ -140,3 +140,35 @@ def test_the_blurrier_search_runs_only_where_ids_are_cells_apart_and_squares_not
     small = 75 + (outline - 100) * 0.15  # a 15 px outline: a 4x4 square of 11 px
     search.search_outline(gray, small, Detector(build_config(dictionary="DICT_4X4_100")))
     assert blurs == [search.PHOTO_BLUR_PX], blurs
+
+
+def test_the_blurrier_search_needs_a_runner_up_that_aligned(blurred_4x4, monkeypatch):
+    # a margin over rivals that did not align was never measured: the blurrier search then reads
+    # nothing, where the first search (whose reads have the sharper template's evidence) still does
+    from find_gcp.refine import Alignment
+
+    drone = Detector(build_config(dictionary="DICT_4X4_100"))
+    hyps = search.hypotheses("DICT_4X4_100", 1)
+    real = search.align_marker
+    truth_cells = []
+
+    def rivals_fail(gray, square, cells, **kw):
+        a = real(gray, square, cells, **kw)
+        if any(np.array_equal(cells, c) for c in truth_cells):
+            return a
+        return Alignment(a.corners, False, float("nan"), float("nan"), float("nan"), 0.0)
+
+    checked = 0
+    for gray, view in blurred_4x4:
+        for m in view.visible_markers():
+            square = np.asarray(m.corners, dtype=np.float64)
+            if search._search(gray, square, drone, "", search.BLURRED_PX, 0.5, aligned_runner_up=True) is None:
+                continue
+            checked += 1
+            truth_cells[:] = [c for i, _, c in hyps if i == m.marker_id]
+            monkeypatch.setattr(search, "align_marker", rivals_fail)
+            assert search._search(gray, square, drone, "", search.BLURRED_PX, 0.5, aligned_runner_up=True) is None
+            d = search._search(gray, square, drone, "", search.BLURRED_PX, 0.5)
+            assert d is not None and d.marker_id == m.marker_id
+            monkeypatch.setattr(search, "align_marker", real)
+    assert checked >= 5, checked
