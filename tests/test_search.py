@@ -41,21 +41,27 @@ def test_burnt_prints_no_threshold_reads_are_found_with_their_own_corners(burnt)
     plain = Detector(build_config(dictionary=99, overrides={"templateSearchRatio": 0}))
     with_search = [drone.detect(gray).detections for gray, _ in burnt]
     without = [plain.detect(gray).detections for gray, _ in burnt]
+    assert _added_reads(burnt, with_search, without, "the search") >= 3
+
+
+def _added_reads(scenes, dets_with, dets_without, what):
+    """How many reads ``dets_with`` has that ``dets_without`` lacks, each checked to be a marker
+    in the photo, at its place, in its own corner order; none of ``dets_without`` may be lost."""
     added = 0
-    for (gray, view), dets, dets_plain in zip(burnt, with_search, without):
+    for (_, view), dets, dets_plain in zip(scenes, dets_with, dets_without):
         truth = {m.marker_id: m for m in view.visible_markers()}
         before = {_key(d) for d in dets_plain}
+        assert before <= {_key(d) for d in dets}  # nothing lost
         for d in dets:
             if _key(d) in before:
                 continue
             added += 1
             m = truth.get(d.marker_id)
-            assert m is not None, f"the search read id {d.marker_id}, which is not in the photo"
+            assert m is not None, f"{what} read id {d.marker_id}, which is not in the photo"
             assert np.hypot(d.col - m.centre[0], d.row - m.centre[1]) < 0.5
             # the marker's own corner order, so the id's orientation is right too
             assert np.abs(np.asarray(d.corners) - np.asarray(m.corners)).max() < 1.0
-        assert before <= {_key(d) for d in dets}  # nothing lost
-    assert added >= 3, added
+    return added
 
 
 def test_the_search_ratio_is_a_setting_checked_like_the_others():
@@ -108,21 +114,8 @@ def test_blurred_4x4_prints_are_found_by_the_blurrier_second_search(blurred_4x4,
     with_second = [drone.detect(gray).detections for gray, _ in blurred_4x4]
     monkeypatch.setattr(search, "BLURRED_MIN_DISTANCE", 99)  # no dictionary qualifies: one search
     one_search = [drone.detect(gray).detections for gray, _ in blurred_4x4]
-    added = 0
-    for (gray, view), dets, dets_one in zip(blurred_4x4, with_second, one_search):
-        truth = {m.marker_id: m for m in view.visible_markers()}
-        before = {_key(d) for d in dets_one}
-        assert before <= {_key(d) for d in dets}  # nothing lost
-        for d in dets:
-            if _key(d) in before:
-                continue
-            added += 1
-            m = truth.get(d.marker_id)
-            assert m is not None, f"the blurrier search read id {d.marker_id}, which is not in the photo"
-            assert np.hypot(d.col - m.centre[0], d.row - m.centre[1]) < 0.5
-            assert np.abs(np.asarray(d.corners) - np.asarray(m.corners)).max() < 1.0
-    n_markers = sum(len(view.visible_markers()) for _, view in blurred_4x4)
-    assert added >= 5, (added, n_markers)  # 9 of 72 when this was written
+    added = _added_reads(blurred_4x4, with_second, one_search, "the blurrier search")
+    assert added >= 5, added  # 9 of the 72 markers when this was written
 
 
 def test_the_blurrier_search_runs_only_where_ids_are_cells_apart_and_squares_not_small(monkeypatch):
