@@ -73,7 +73,8 @@ BLURRED_MIN_DISTANCE = 3
 #: and 0.58; at 0.5 it keeps 111 of the markers and neither false read. Its runner-up must have
 #: aligned, too: on seed 1 a blurred grey print with a stone on its quiet zone read as a wrong
 #: id whose two rivals did not align (on seeds 2-3 that rule costs 3 markers). Over those 400
-#: photos: 3172 -> 3279 markers of 3930, false reads 26 = 26, 10-15 % more time
+#: photos: 3172 -> 3279 markers of 3930, false reads 26 = 26; 15-35 % more time on the bench's
+#: dense photos (paired runs on a machine whose speed varied by 20 % within the hour)
 BLURRED_MIN_SIDE_PX = 12.0
 BLURRED_RATIO_SHARE = 5 / 6
 #: the quiet zone taken off a paper outline to start at the black square, cells: one, as on a
@@ -174,15 +175,15 @@ def search_outline(gray: np.ndarray, outline: np.ndarray, detector: "Detector",
                    image: str = "") -> Optional[MarkerDetection]:
     """The marker whose template alone fits inside a print's paper ``outline`` (4 corners,
     starting at any of them, either way round), or None; see the module text."""
+    ratio = detector.config.template_search_ratio
     dictionary, border_bits = detector.config.dictionary, detector.border_bits
     hyps = hypotheses(dictionary, border_bits)
-    if not detector.config.template_search_ratio or len(hyps) < 2:  # no search, or no runner-up to beat
+    if not ratio or len(hyps) < 2:  # no search, nothing to search, or no runner-up to beat
         return None
     n = hyps[0][2].shape[0]
     outline = clockwise(np.asarray(outline, dtype=np.float64).reshape(4, 2))  # the hypotheses are turns, not mirrors
     centre = outline.mean(axis=0)
     square = centre + (outline - centre) * (n / (n + 2 * QUIET_SHRINK_CELLS))
-    ratio = detector.config.template_search_ratio
     d = _search(gray, square, detector, image, PHOTO_BLUR_PX, ratio)
     if (d is None and mean_side(square) >= BLURRED_MIN_SIDE_PX
             and dictionaries.min_distance(dictionary, SEARCH_MAX_IDS) >= BLURRED_MIN_DISTANCE):
