@@ -304,7 +304,8 @@ def _convex(q: np.ndarray) -> bool:
 
 def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, border_bits: int = 1,
                  blur_px: float = PHOTO_BLUR_PX, retry_corners: bool = True,
-                 misfit_bar: Optional[float] = None, residual_bar: Optional[float] = None) -> Alignment:
+                 misfit_bar: Optional[float] = None, residual_bar: Optional[float] = None,
+                 shadow: bool = True) -> Alignment:
     """Refine a decoded marker's corners by aligning its ideal template (see the module text).
 
     ``corners`` are OpenCV's (4, 2) in the marker's own order, ``cells`` its boolean cell
@@ -315,7 +316,8 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
     or the whole fit by more than ``residual_bar`` (or, clearing both, by more than
     :data:`SHADOW_TRY_RESIDUAL`), the misfits are measured again with a shadow's edge across the
     print, and the smaller are kept (``data_residual``, ``residual``): a shadow explains a true
-    marker's misfit. When it does, the marker is aligned again in that shadow.
+    marker's misfit. When it does, the marker is aligned again in that shadow. ``shadow=False``
+    tries no shadow: the misfits are the plain template's.
     """
     quad = np.asarray(corners, dtype=np.float64).reshape(4, 2)
     n = int(cells.shape[0])
@@ -349,8 +351,8 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
             contrast, fraction, data_fraction = (fit[0], fit[1], fit[4]) if fit is not None else (math.nan,) * 3
             over = ((misfit_bar is not None and data_fraction > misfit_bar)
                     or (residual_bar is not None and fraction > residual_bar))
-            if ((over and _near_bars(data_fraction, fraction, misfit_bar, residual_bar, SHADOW_REACH))
-                    or (not over and fraction > SHADOW_TRY_RESIDUAL)):
+            if shadow and ((over and _near_bars(data_fraction, fraction, misfit_bar, residual_bar, SHADOW_REACH))
+                           or (not over and fraction > SHADOW_TRY_RESIDUAL)):
                 shadow_cell, shadow_fraction, seen, fittest = _shadow_explained(crop, n, template, W, keep, data,
                                                                                 design)
                 if shadow_cell < data_fraction:  # the shadow explains it

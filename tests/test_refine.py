@@ -120,6 +120,9 @@ def test_a_shadow_edge_across_the_print_is_not_taken_for_a_look_alike(monkeypatc
             plain = align_marker(img, np.asarray(truth.corners), cells)  # no bar, no shadow model
         # the drone preset's bar: the step is tried on reads over it (and within SHADOW_REACH of it)
         allowed = align_marker(img, np.asarray(truth.corners), cells, misfit_bar=0.22)
+        # ...unless the shadow model is off (small spot-like reads, Detector.measure)
+        off = align_marker(img, np.asarray(truth.corners), cells, misfit_bar=0.22, shadow=False)
+        assert off.data_residual == pytest.approx(plain.data_residual)
         worst_plain.append(plain.data_residual)
         worst_shadow.append(allowed.data_residual)
     # a linear light model leaves the step's misfit in the cells it crosses; the step model takes it
