@@ -42,8 +42,9 @@ logger = logging.getLogger(__name__)
 #: 10: the tighter misfit bar for reads under 12 px; 11: the template search; 12: the refined
 #: shadow edge's realignment, DICT_4X4's id 17 spot-like, the misfit bar of unaligned reads;
 #: 13: the template search keeps the reads it found at an odd quarter turn; 14: its blurrier
-#: second search in dictionaries whose ids are 3 cells apart)
-CACHE_VERSION = 14
+#: second search in dictionaries whose ids are 3 cells apart; 15: spot-like reads under 20 px get
+#: a tighter bar and no shadow's edge)
+CACHE_VERSION = 15
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]

@@ -147,8 +147,19 @@ class DetectorConfig:
 _NON_ARUCO = ("dictionary", "preset")
 #: the share of ``max_cell_misfit`` a spot-like id (a dark square with one small clump of white
 #: cells, ``dictionaries.spot_like``) may misfit: on the strata bench most false reads that
-#: survive the full bar are of these ids (a look-alike's light spot matches them)
+#: survive the full bar are of these ids (a look-alike's light spot matches them)...
 SPOT_MISFIT_FACTOR = 0.7
+#: ...and with sides under SMALL_SPOT_SIDE_PX, this share, with no shadow's edge tried to explain
+#: a misfit (``align_marker(shadow=False)``): a light blob or square on a dark square, a cell or
+#: so across, fits a spot-like id of that size within 0.11-0.15 of the contrast (true markers:
+#: median 0.08, 90 % under 0.13), and an edge laid across its one light cell takes the misfit of
+#: a blob off the grid away. On the strata bench (3x3, seeds 1-5: 1000 photos, 300 without
+#: markers, OpenCV 5.1) 10 of the 14 false reads on the photos without markers were spot-like ids
+#: under 20 px. No shadow for them: false reads 21 -> 11 in all, true markers 8703 -> 8684; the
+#: tighter bar as well: 11 -> 7 (4 on the photos without markers), 8642 (DICT_4X4_100, seeds
+#: 1-3: false reads 39 -> 21, all id 17; true markers 4894 = 4894: no survey id is spot-like)
+SMALL_SPOT_SIDE_PX = 20.0
+SMALL_SPOT_MISFIT_FACTOR = 0.55
 #: reads whose sides are shorter than this (cells of under 2.4 px in the 3x3 set)...
 SMALL_SIDE_PX = 12.0
 #: ...may misfit by at most this share of ``max_cell_misfit`` (0.145 of the contrast at the
@@ -647,7 +658,7 @@ class Detector:
             return None
         factor = 1.0
         if dictionaries.spot_like(self.config.dictionary, marker_id):
-            factor = SPOT_MISFIT_FACTOR
+            factor = SMALL_SPOT_MISFIT_FACTOR if side_px < SMALL_SPOT_SIDE_PX else SPOT_MISFIT_FACTOR
         if side_px < SMALL_SIDE_PX:
             factor = min(factor, SMALL_MISFIT_FACTOR)
         return bar * factor
@@ -665,9 +676,10 @@ class Detector:
         if self.config.align_template or require_fit is not None:
             side = mean_side(quad)
             misfit = self.misfit_bar(marker_id, side)
+            small_spot = dictionaries.spot_like(self.config.dictionary, marker_id) and side < SMALL_SPOT_SIDE_PX
             alignment = align_marker(gray, quad, expected, border_bits=self.border_bits,
                                      retry_corners=require_fit is None, misfit_bar=misfit, residual_bar=require_fit,
-                                     blur_px=blur_px)
+                                     blur_px=blur_px, shadow=not small_spot)
             quad = alignment.corners
             if alignment.refined and math.isfinite(alignment.data_residual):
                 fit_residual = alignment.data_residual

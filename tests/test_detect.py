@@ -196,9 +196,12 @@ def test_spot_like_ids_get_the_tighter_misfit_bar_in_every_dictionary(dictionary
     detector = Detector(build_config(dictionary=dictionary))
     bar = detector.config.max_cell_misfit
     for marker_id in range(30):
-        expected = bar * (detect.SPOT_MISFIT_FACTOR if marker_id in spots else 1.0)
+        spot = marker_id in spots
+        expected = bar * (detect.SPOT_MISFIT_FACTOR if spot else 1.0)
         assert detector.misfit_bar(marker_id, 30.0) == pytest.approx(expected), marker_id
-        assert detector.misfit_bar(marker_id, 10.0) == pytest.approx(min(expected, bar * detect.SMALL_MISFIT_FACTOR))
+        small = bar * (detect.SMALL_SPOT_MISFIT_FACTOR if spot else 1.0)  # under SMALL_SPOT_SIDE_PX (20)
+        assert detector.misfit_bar(marker_id, 15.0) == pytest.approx(small), marker_id
+        assert detector.misfit_bar(marker_id, 10.0) == pytest.approx(min(small, bar * detect.SMALL_MISFIT_FACTOR))
 
 
 @pytest.mark.parametrize("dictionary, marker_id", [("DICT_3X3_32", 12), ("DICT_3X3_32", 14), ("DICT_3X3_32", 23),

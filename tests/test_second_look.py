@@ -258,11 +258,78 @@ def test_small_reads_must_fit_closer_so_texture_of_their_size_reads_as_no_id(mon
                     false += 1
         return found, false
 
+    # the spot-like ids' own rule (SMALL_SPOT_SIDE_PX) takes most of these look-alikes by itself
+    # (0 false reads with the small share, 2 without): off here, to see this share's part
+    monkeypatch.setattr(detect, "SMALL_SPOT_SIDE_PX", 0.0)
     found, false = reads()
     monkeypatch.setattr(detect, "SMALL_MISFIT_FACTOR", 1.0)
     found_without, false_without = reads()
     assert found == found_without == 96
     assert false_without >= false + 4, (false, false_without)  # 7 -> 2 on OpenCV 5.1, 9 -> 4 on 4.8
+
+
+def _spot_lookalikes_scene(seed):
+    """The three spot-like 3x3 markers (12, 14, 23) and 30 dark squares with one light square or
+    blob a cell or so across, off the cell grid, all 12-19 px; motion blur, sun burn and eight
+    bands of shade across the photo."""
+    from find_gcp.synthetic.camera import Camera
+    from find_gcp.synthetic.clutter import LookAlike
+    from find_gcp.synthetic.effects import Shadow
+    from find_gcp.synthetic.markers import MarkerSpec
+    from find_gcp.synthetic.scene import render_view
+
+    rng = np.random.default_rng(seed)
+    cam = Camera.nadir(1000, 750, focal_px=1000, x=0, y=0, altitude=40)
+    gsd = 40 / 1000
+
+    def side():
+        return float(rng.uniform(12, 19)) * gsd
+
+    specs = [MarkerSpec(marker_id, -15 + 10 * k, -10, side_m=side(), rotation_deg=float(rng.uniform(0, 360)),
+                        dictionary="DICT_3X3_32", white=95.0 if k % 2 else 235.0, quiet_zone_cells=2.0 if k % 2 else 1.0)
+             for k, marker_id in enumerate((12, 14, 23))]
+    fakes = []
+    for k in range(30):
+        x, y, s = -18 + (k % 6) * 7, (k // 6) * 3.2, side()
+        white, quiet, turn = float(rng.choice([95.0, 235.0])), float(rng.choice([1.0, 2.0])), float(rng.uniform(0, 360))
+        if k % 2:
+            w = float(rng.uniform(0.16, 0.26))
+            u, v = (float(t) for t in rng.uniform(0.2, 0.8 - w, 2))
+            fakes.append(LookAlike("single", x, y, s, turn, rects=((u, v, u + w, v + w),), white=white,
+                                   quiet_zone_cells=quiet))
+        else:
+            r = float(rng.uniform(0.08, 0.13))
+            u, v = (float(t) for t in rng.uniform(0.2 + 1.25 * r, 0.8 - 1.25 * r, 2))
+            fakes.append(LookAlike("blobs", x, y, s, turn, spots=((u, v, r, float(rng.uniform(0, 6.28))),),
+                                   white=white, quiet_zone_cells=quiet))
+    motion = float(rng.uniform(0, 180))
+    shade = tuple(Shadow(float(rng.uniform(0, 1000)), float(rng.uniform(0, 750)), float(rng.uniform(0, 180)),
+                         darkness=0.45, softness_px=3.0, width_px=float(rng.uniform(10, 40))) for _ in range(8))
+    effects = Effects(blur_sigma=0.8, motion_blur_px=3.0, motion_angle_deg=motion, noise_sigma=2.0, sun_burn=0.6,
+                      shadows=shade, jpeg_quality=90)
+    view = render_view(cam, specs, seed=seed, lookalikes=fakes, effects=effects)
+    return cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY), view
+
+
+def test_small_spot_like_reads_get_a_tighter_bar_and_no_shadow_so_light_spots_read_as_no_id(monkeypatch):
+    # a dark square with a light spot a cell across fits a spot-like id under 20 px nearly as well
+    # as the marker does, and an edge of shade laid across its one light cell takes the rest of the
+    # misfit away: so such reads get SMALL_SPOT_MISFIT_FACTOR of the bar and no shadow model
+    drone = Detector(build_config(dictionary=99))
+    scenes = [_spot_lookalikes_scene(seed) for seed in range(12)]
+
+    def reads():
+        found = false = 0
+        for gray, view in scenes:
+            good, wrong = _matches(drone.detect(gray).detections, view)
+            found, false = found + len(good), false + len(wrong)
+        return found, false
+
+    found, false = reads()
+    monkeypatch.setattr(detect, "SMALL_SPOT_SIDE_PX", 0.0)  # spot-like reads as at any size
+    found_before, false_before = reads()
+    assert false <= 2 and false_before >= false + 4, (false, false_before)  # 7 -> 1 on OpenCV 5.1, 6 -> 1 on 4.8
+    assert found >= found_before - 1, (found, found_before)
 
 
 def test_a_failed_read_is_not_aligned_again_from_nearly_the_same_quad():
