@@ -650,6 +650,10 @@ class Detector:
     def expected_cells(self, marker_id: int) -> np.ndarray:
         return dictionaries.marker_cells(self.config.dictionary, marker_id, self.border_bits)
 
+    def _small_spot(self, marker_id: int, side_px: float) -> bool:
+        """A spot-like id read with sides under SMALL_SPOT_SIDE_PX: a tighter bar, no shadow."""
+        return side_px < SMALL_SPOT_SIDE_PX and dictionaries.spot_like(self.config.dictionary, marker_id)
+
     def misfit_bar(self, marker_id: int, side_px: float = math.inf) -> Optional[float]:
         """The largest worst-cell misfit a read of ``marker_id`` with sides of ``side_px`` may
         have (None: no bar)."""
@@ -657,8 +661,10 @@ class Detector:
         if bar is None:
             return None
         factor = 1.0
-        if dictionaries.spot_like(self.config.dictionary, marker_id):
-            factor = SMALL_SPOT_MISFIT_FACTOR if side_px < SMALL_SPOT_SIDE_PX else SPOT_MISFIT_FACTOR
+        if self._small_spot(marker_id, side_px):
+            factor = SMALL_SPOT_MISFIT_FACTOR
+        elif dictionaries.spot_like(self.config.dictionary, marker_id):
+            factor = SPOT_MISFIT_FACTOR
         if side_px < SMALL_SIDE_PX:
             factor = min(factor, SMALL_MISFIT_FACTOR)
         return bar * factor
@@ -676,10 +682,9 @@ class Detector:
         if self.config.align_template or require_fit is not None:
             side = mean_side(quad)
             misfit = self.misfit_bar(marker_id, side)
-            small_spot = dictionaries.spot_like(self.config.dictionary, marker_id) and side < SMALL_SPOT_SIDE_PX
             alignment = align_marker(gray, quad, expected, border_bits=self.border_bits,
                                      retry_corners=require_fit is None, misfit_bar=misfit, residual_bar=require_fit,
-                                     blur_px=blur_px, shadow=not small_spot)
+                                     blur_px=blur_px, shadow=not self._small_spot(marker_id, side))
             quad = alignment.corners
             if alignment.refined and math.isfinite(alignment.data_residual):
                 fit_residual = alignment.data_residual

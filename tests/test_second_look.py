@@ -300,7 +300,7 @@ def _spot_lookalikes_scene(seed):
         else:
             r = float(rng.uniform(0.08, 0.13))
             u, v = (float(t) for t in rng.uniform(0.2 + 1.25 * r, 0.8 - 1.25 * r, 2))
-            fakes.append(LookAlike("blobs", x, y, s, turn, spots=((u, v, r, float(rng.uniform(0, 6.28))),),
+            fakes.append(LookAlike("blobs", x, y, s, turn, spots=((u, v, r, float(rng.uniform(0, 2 * np.pi))),),
                                    white=white, quiet_zone_cells=quiet))
     motion = float(rng.uniform(0, 180))
     shade = tuple(Shadow(float(rng.uniform(0, 1000)), float(rng.uniform(0, 750)), float(rng.uniform(0, 180)),
