@@ -316,7 +316,9 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
     or the whole fit by more than ``residual_bar`` (or, clearing both, by more than
     :data:`SHADOW_TRY_RESIDUAL`), the misfits are measured again with a shadow's edge across the
     print, and the smaller are kept (``data_residual``, ``residual``): a shadow explains a true
-    marker's misfit. When it does, the marker is aligned again in that shadow. ``shadow=False``
+    marker's misfit. When it does, the marker is aligned again in that shadow. A small read that
+    only the shadow brings under ``misfit_bar`` must clear :data:`SHADOW_CLEARANCE` of it, or it
+    keeps the plain template's worst cell. ``shadow=False``
     tries no shadow: the misfits are the plain template's.
     """
     quad = np.asarray(corners, dtype=np.float64).reshape(4, 2)
@@ -356,11 +358,15 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
                 shadow_cell, shadow_fraction, seen, fittest = _shadow_explained(crop, n, template, W, keep, data,
                                                                                 design)
                 if shadow_cell < data_fraction:  # the shadow explains it
+                    plain_cell = data_fraction
                     data_fraction, fraction = shadow_cell, min(fraction, shadow_fraction)
                     if _near_bars(data_fraction, fraction, misfit_bar, residual_bar):
                         W, correlation, data_fraction, fraction = _realign_in_shadow(
                             seen, fittest, strip, crop, src, W, keep, cell_px, n, template, data,
                             (correlation, data_fraction, fraction))
+                    if (misfit_bar is not None and side < SHADOW_CLEARANCE_SIDE_PX and plain_cell > misfit_bar
+                            and data_fraction > SHADOW_CLEARANCE * misfit_bar):
+                        data_fraction = plain_cell  # scraped under: not explained (SHADOW_CLEARANCE)
             refined = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W).reshape(4, 2) + [c0, r0]
             return Alignment(refined, True, correlation, contrast, fraction, occluded, data_fraction)
     W0 = cv2.getPerspectiveTransform(src.astype(np.float32), local.astype(np.float32))
@@ -377,6 +383,19 @@ SHADOW_REACH = 3.0
 #: OpenCV 5.1) centre RMS 0.086-0.090 -> 0.079-0.084 px, the same markers within one of 1960
 #: per seed, about 1 ms more per dense photo; at 0.06 no better, at 0.10 half the gain
 SHADOW_TRY_RESIDUAL = 0.08
+#: a read with sides under SHADOW_CLEARANCE_SIDE_PX whose worst cell is over its bar and that
+#: only a shadow's edge brings under it must clear this share of the bar. The edge is the best of
+#: 56 for that cell, with light and contrast of its own, and the print is aligned again in it:
+#: freedom the plain template lacks, so the worst cell always fits better in some edge. On the
+#: strata bench (3x3, seeds 1-5, OpenCV 5.1) the true markers that needed an edge ended at a
+#: median 0.51 of the bar at 12-16 px and 0.78 under 12 px, while 5 look-alikes scraped under at
+#: 0.91-0.97. At 0.95: false reads 7 -> 5 (seed 1's photos without markers 2 -> 1), true markers
+#: 8642 -> 8636 (3 under 12 px, 3 at 12-16 px); DICT_4X4_100 seeds 1-3: 4894 -> 4888, its 21
+#: false reads (spot-like id 17, which gets no edge) unchanged. Tuned on those seeds.
+SHADOW_CLEARANCE = 0.95
+#: ... above this size no look-alike came in through an edge, and applied there the rule cost 6
+#: more true markers over 20 px: prints across a band of shade, which one edge explains in part
+SHADOW_CLEARANCE_SIDE_PX = 16.0
 #: a read is aligned again in its shadow only when its misfits are within this factor of the
 #: bars it must clear: a look-alike far over them would be dropped however it aligned
 REALIGN_REACH = 1.25

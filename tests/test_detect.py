@@ -240,6 +240,34 @@ def test_a_read_that_neither_aligns_nor_fits_at_opencvs_corners_is_dropped(monke
     assert read is not None and read.fit_residual is None  # the margin alone would keep it
 
 
+def test_a_small_read_that_only_a_shadow_brings_under_its_bar_must_clear_it_with_room(monkeypatch):
+    # photo 175 of the strata bench (seed 1), one of its photos without markers: the outline of a
+    # dark square with light blobs, 10 px across, reads as id 15. Its worst cell misfits the plain
+    # template by more than its bar; the best of the shadow's edges, aligned again in it, brings
+    # it to 0.97 of the bar. An edge picked among 56 to fit that cell always helps some, so a read
+    # under 16 px that needs it must clear SHADOW_CLEARANCE of the bar
+    import sys
+    from pathlib import Path
+
+    from find_gcp import refine
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+    import detect_strata as strata
+
+    scene = strata.make_scene((175, 1, "DICT_3X3_32", (1600, 1200), None, True))
+    assert scene.negative and not scene.truths
+    quad = np.array([[1367.0, 751.0], [1376.0, 756.0], [1371.0, 763.0], [1363.0, 758.0]])  # OpenCV's outline
+    detector = Detector(build_config(dictionary=99))
+    bar = detector.misfit_bar(15, detect.mean_side(quad))
+    assert detector.measure(scene.gray, quad, 15, require_fit=0.15) is None
+    clearance = refine.SHADOW_CLEARANCE
+    monkeypatch.setattr(refine, "SHADOW_CLEARANCE", 1.0)
+    read = detector.measure(scene.gray, quad, 15, require_fit=0.15)
+    assert read is not None and clearance * bar < read.fit_residual <= bar
+    monkeypatch.setattr(refine, "SHADOW_REACH", 0.0)  # and no shadow's edge at all: over the bar
+    assert detector.measure(scene.gray, quad, 15, require_fit=0.15) is None
+
+
 def test_clockwise_puts_a_quads_corners_in_opencvs_turn():
     from find_gcp.detect import clockwise
 

@@ -9,7 +9,7 @@ import pytest
 
 from find_gcp.detect import Detector, build_config
 from find_gcp.images import read_gray
-from find_gcp import detect, second_look
+from find_gcp import detect, refine, second_look
 from find_gcp.second_look import _tried, read_quad
 from find_gcp.synthetic.effects import Effects
 from find_gcp.synthetic.scene import render_marker_patch
@@ -259,8 +259,11 @@ def test_small_reads_must_fit_closer_so_texture_of_their_size_reads_as_no_id(mon
         return found, false
 
     # the spot-like ids' own rule (SMALL_SPOT_SIDE_PX) takes most of these look-alikes by itself
-    # (0 false reads with the small share, 2 without): off here, to see this share's part
+    # (0 false reads with the small share, 2 without), and the clearance a read that only a
+    # shadow's edge brings under its bar must have (refine.SHADOW_CLEARANCE) some (2 with the
+    # share, 3 without on OpenCV 5.1; 4 and 6 on 4.8): both off here, to see this share's part
     monkeypatch.setattr(detect, "SMALL_SPOT_SIDE_PX", 0.0)
+    monkeypatch.setattr(refine, "SHADOW_CLEARANCE", 1.0)
     found, false = reads()
     monkeypatch.setattr(detect, "SMALL_MISFIT_FACTOR", 1.0)
     found_without, false_without = reads()
