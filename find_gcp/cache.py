@@ -44,8 +44,9 @@ logger = logging.getLogger(__name__)
 #: 13: the template search keeps the reads it found at an odd quarter turn; 14: its blurrier
 #: second search in dictionaries whose ids are 3 cells apart; 15: spot-like reads under 20 px get
 #: a tighter bar and no shadow's edge; 16: reads under 16 px that only a shadow's edge brings
-#: under their bar must clear 0.95 of it)
-CACHE_VERSION = 16
+#: under their bar must clear 0.95 of it; 17: the blurrier search at small squares OpenCV
+#: rejected, where ids are 3 cells apart)
+CACHE_VERSION = 17
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]

@@ -20,7 +20,8 @@ any other id's does. So the paper outlines of prints that no marker explains are
    template past their bar, and with a tighter ratio (:data:`BLURRED_RATIO_SHARE`); only where
    the searched ids are :data:`BLURRED_MIN_DISTANCE` cells apart or more (DICT_4X4_100 and other
    sets that correct a cell, not the 3x3 set) and the square is not small
-   (:data:`BLURRED_MIN_SIDE_PX`).
+   (:data:`BLURRED_MIN_SIDE_PX`). :func:`search_blurred` runs it alone, at the black squares
+   OpenCV outlined and no threshold read (:mod:`find_gcp.second_look`).
 
 The read is then measured like any second-look read (``Detector.measure`` with the template
 fit required, and the template blurred as the search found it) except for the decode margin,
@@ -185,10 +186,23 @@ def search_outline(gray: np.ndarray, outline: np.ndarray, detector: "Detector",
     centre = outline.mean(axis=0)
     square = centre + (outline - centre) * (n / (n + 2 * QUIET_SHRINK_CELLS))
     d = _search(gray, square, detector, image, PHOTO_BLUR_PX, ratio)
-    if (d is None and mean_side(square) >= BLURRED_MIN_SIDE_PX
-            and dictionaries.min_distance(dictionary, SEARCH_MAX_IDS) >= BLURRED_MIN_DISTANCE):
-        d = _search(gray, square, detector, image, BLURRED_PX, ratio * BLURRED_RATIO_SHARE, aligned_runner_up=True)
+    if d is None:
+        d = search_blurred(gray, square, detector, image)
     return d
+
+
+def search_blurred(gray: np.ndarray, square: np.ndarray, detector: "Detector",
+                   image: str = "") -> Optional[MarkerDetection]:
+    """The blurrier search alone (step 4 of the module text) at a black ``square`` (4 corners,
+    any order round), or None; it runs only in dictionaries whose ids are
+    :data:`BLURRED_MIN_DISTANCE` cells apart, on squares of :data:`BLURRED_MIN_SIDE_PX` and more."""
+    ratio = detector.config.template_search_ratio
+    dictionary = detector.config.dictionary
+    square = clockwise(np.asarray(square, dtype=np.float64).reshape(4, 2))
+    if not (ratio and mean_side(square) >= BLURRED_MIN_SIDE_PX and len(hypotheses(dictionary, detector.border_bits)) >= 2
+            and dictionaries.min_distance(dictionary, SEARCH_MAX_IDS) >= BLURRED_MIN_DISTANCE):
+        return None
+    return _search(gray, square, detector, image, BLURRED_PX, ratio * BLURRED_RATIO_SHARE, aligned_runner_up=True)
 
 
 def _search(gray: np.ndarray, square: np.ndarray, detector: "Detector", image: str,

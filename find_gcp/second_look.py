@@ -37,7 +37,9 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
    ring reads light;
 5. a paper outline that still holds no marker is searched with every id's template
    (:func:`find_gcp.search.search_outline`): a burnt, blurred print whose cells no threshold
-   reads.
+   reads. Where ids are 3 cells apart, so are the small squares OpenCV outlined and nothing read
+   (:data:`SQUARE_SEARCH_MAX_PX`), with the blurrier templates alone
+   (:func:`find_gcp.search.search_blurred`): a blurred grey print on bright soil shows no paper.
 
 A read from the second look counts only when the marker's template then aligns to the photo
 (``find_gcp.refine``, with the stone masked out) with a residual of at most
@@ -56,7 +58,7 @@ import numpy as np
 
 from . import dictionaries
 from .detect import clockwise, mean_side, normalise_output, sample_cells_of
-from .search import search_outline
+from .search import search_blurred, search_outline
 from .types import MarkerDetection
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -72,6 +74,17 @@ MIN_GAP = 12.0
 BORDER_LIGHT = 1
 #: a second-look read must align with at most this residual (fraction of its contrast)
 MAX_FIT_RESIDUAL = 0.15
+#: quads OpenCV rejected that no threshold reads get the blurrier template search when their
+#: sides are under this (px; find_gcp.search.search_blurred, which runs only where ids are 3
+#: cells apart and on squares of 12 px and more). A blurred 12-16 px 4x4 print has cells of
+#: 2-2.7 px that no threshold separates, and a grey one on bright soil has no paper outline to
+#: search: of the 79 such prints seed 1 of the strata bench (DICT_4X4_100) missed, the search
+#: found 51 at their true squares, and 29 of those had no paper outline. Searched only inside
+#: print regions no marker explains. On seeds 1-3 (OpenCV 5.1): 4888 -> 4939 markers (12-16 px
+#: 919 -> 967), false reads 21 = 21; up to 24 px, 11 more markers for twice the searches; about
+#: 15 % more time on the dense 4x4 photos (paired runs varied from 7 to 22 %), none on 20 MP
+#: survey photos with 3 markers (no square searched there)
+SQUARE_SEARCH_MAX_PX = 16.0
 #: candidate quads tried per blob
 MAX_QUADS_PER_BLOB = 6
 #: a read whose every corner lies within this fraction of its side of a failed read's corners,
@@ -605,9 +618,12 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
     # Quads are read all at once (one remap); a read is then skipped if a marker accepted before
     # it in the loop lies there.
     quads = [q for q in rejected if mean_side(q) >= MIN_SIDE_PX and not known.near(q)]
+    unread = []  # small black squares OpenCV outlined that no threshold reads: searched last
     for quad, read in zip(quads, read_quads(gray, quads, dictionary, border_bits)):
         if read is not None and not known.near(quad):
             accept(*read)
+        elif read is None and mean_side(quad) < SQUARE_SEARCH_MAX_PX:
+            unread.append(quad)
     if min(gray.shape) < BLOB_MIN_PX:  # no marker fits (and a 1-pixel photo has no half)
         return new
     half = _half(gray)
@@ -632,6 +648,17 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
     for quad in quads:  # what no threshold read there: the template search (find_gcp.search)
         if not known.near(quad):
             d = search_outline(gray, quad, detector, image)
+            if d is not None:
+                keep(d)
+    # a blurred print whose paper did not outline (find_gcp.search.search_blurred), where ink meets
+    # paper and no marker was found: on a 20 MP survey photo the squares OpenCV rejected are in
+    # texture, and none is searched
+    boxes = np.asarray(_unexplained(regions, known.quads) if unread else [], dtype=np.float64).reshape(-1, 4)
+    for quad in unread:
+        c, r = quad.mean(axis=0)
+        inside = (boxes[:, 0] <= c) & (c <= boxes[:, 2]) & (boxes[:, 1] <= r) & (r <= boxes[:, 3])
+        if inside.any() and not known.near(quad):
+            d = search_blurred(gray, quad, detector, image)
             if d is not None:
                 keep(d)
     if new:

@@ -118,6 +118,22 @@ def test_blurred_4x4_prints_are_found_by_the_blurrier_second_search(blurred_4x4,
     assert added >= 5, added  # 9 of the 72 markers when this was written
 
 
+def test_small_blurred_grey_4x4_prints_are_found_from_the_square_opencv_outlined(monkeypatch):
+    # grey and white 4x4 prints of 12-16 px blurred by 1.2 px, among look-alikes: a grey print's
+    # paper is no lighter than the soil, so no paper outline is searched; the black square OpenCV
+    # outlined and rejected is (second_look.SQUARE_SEARCH_MAX_PX)
+    from find_gcp import second_look
+
+    scenes = [_scene(seed, n_markers=6, side_px=(12, 16), blur_sigma=1.2, lookalikes=10, dictionary="DICT_4X4_100",
+                     foreign=("DICT_5X5_50",)) for seed in range(12)]
+    drone = Detector(build_config(dictionary="DICT_4X4_100"))
+    with_squares = [drone.detect(gray).detections for gray, _ in scenes]
+    monkeypatch.setattr(second_look, "SQUARE_SEARCH_MAX_PX", 0.0)
+    without = [drone.detect(gray).detections for gray, _ in scenes]
+    added = _added_reads(scenes, with_squares, without, "the search at OpenCV's squares")
+    assert added >= 12, added  # of 72 markers: 36 -> 56 on OpenCV 5.1, 39 -> 56 on 4.8
+
+
 def test_the_blurrier_search_runs_only_where_ids_are_cells_apart_and_squares_not_small(monkeypatch):
     blurs = []
     real = search._search
