@@ -196,13 +196,19 @@ def search_blurred(gray: np.ndarray, square: np.ndarray, detector: "Detector",
     """The blurrier search alone (step 4 of the module text) at a black ``square`` (4 corners,
     any order round), or None; it runs only in dictionaries whose ids are
     :data:`BLURRED_MIN_DISTANCE` cells apart, on squares of :data:`BLURRED_MIN_SIDE_PX` and more."""
-    ratio = detector.config.template_search_ratio
-    dictionary = detector.config.dictionary
     square = clockwise(np.asarray(square, dtype=np.float64).reshape(4, 2))
-    if not (ratio and mean_side(square) >= BLURRED_MIN_SIDE_PX and len(hypotheses(dictionary, detector.border_bits)) >= 2
-            and dictionaries.min_distance(dictionary, SEARCH_MAX_IDS) >= BLURRED_MIN_DISTANCE):
+    if not (mean_side(square) >= BLURRED_MIN_SIDE_PX and blurred_search_runs(detector)):
         return None
-    return _search(gray, square, detector, image, BLURRED_PX, ratio * BLURRED_RATIO_SHARE, aligned_runner_up=True)
+    ratio = detector.config.template_search_ratio * BLURRED_RATIO_SHARE
+    return _search(gray, square, detector, image, BLURRED_PX, ratio, aligned_runner_up=True)
+
+
+def blurred_search_runs(detector: "Detector") -> bool:
+    """Whether :func:`search_blurred` searches anything with ``detector``'s set-up: a search ratio,
+    a runner-up to beat, and ids :data:`BLURRED_MIN_DISTANCE` cells apart."""
+    dictionary = detector.config.dictionary
+    return bool(detector.config.template_search_ratio and len(hypotheses(dictionary, detector.border_bits)) >= 2
+                and dictionaries.min_distance(dictionary, SEARCH_MAX_IDS) >= BLURRED_MIN_DISTANCE)
 
 
 def _search(gray: np.ndarray, square: np.ndarray, detector: "Detector", image: str,

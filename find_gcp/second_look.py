@@ -58,7 +58,7 @@ import numpy as np
 
 from . import dictionaries
 from .detect import clockwise, mean_side, normalise_output, sample_cells_of
-from .search import search_blurred, search_outline
+from .search import blurred_search_runs, search_blurred, search_outline
 from .types import MarkerDetection
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -619,10 +619,11 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
     # it in the loop lies there.
     quads = [q for q in rejected if mean_side(q) >= MIN_SIDE_PX and not known.near(q)]
     unread = []  # small black squares OpenCV outlined that no threshold reads: searched last
+    square_max = SQUARE_SEARCH_MAX_PX if blurred_search_runs(detector) else 0.0
     for quad, read in zip(quads, read_quads(gray, quads, dictionary, border_bits)):
         if read is not None and not known.near(quad):
             accept(*read)
-        elif read is None and mean_side(quad) < SQUARE_SEARCH_MAX_PX:
+        elif read is None and mean_side(quad) < square_max:
             unread.append(quad)
     if min(gray.shape) < BLOB_MIN_PX:  # no marker fits (and a 1-pixel photo has no half)
         return new
