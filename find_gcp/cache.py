@@ -45,8 +45,9 @@ logger = logging.getLogger(__name__)
 #: second search in dictionaries whose ids are 3 cells apart; 15: spot-like reads under 20 px get
 #: a tighter bar and no shadow's edge; 16: reads under 16 px that only a shadow's edge brings
 #: under their bar must clear 0.95 of it; 17: the blurrier search at small squares OpenCV
-#: rejected, where ids are 3 cells apart)
-CACHE_VERSION = 17
+#: rejected, where ids are 3 cells apart; 18: prints aligned again with the shadow's edge taken
+#: out of the photo)
+CACHE_VERSION = 18
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]

@@ -20,13 +20,17 @@ as one more light term, since it too misfits the cells it crosses.
 
 ECC corrects light for the print as a whole, so a shadow's edge across a print pulls the
 alignment towards the edge. When the shadow's edge explains a misfit, the edge is refined
-(direction, offset and softness around the best of the coarse steps) and the marker aligned
-again, twice, with the template as that shadow shows it; the edge is tried on reads over their
+(direction, offset and softness around the best of the coarse steps, then among ever finer
+steps) and the marker aligned again: twice with the template as that shadow shows it, then
+twice with the plain template, to the photo with the shadow taken out, since a shadow drawn on
+the template moves with it while the photo's stays put. The edge is tried on reads over their
 bars and on clean reads whose whole fit misfits by more than :data:`SHADOW_TRY_RESIDUAL`. On
-the strata bench (seed 1, OpenCV 5.1) the centre error of such prints is 0.14 px RMS (0.19
-aligned once in the coarse step); what is left is still the largest centre error there is
-(``bench/detect_strata.py`` prints that stratum apart): a band of shade with two edges, a burnt
-grey print in the shade, or a grey print fading into grey soil there.
+the strata bench (seeds 1 and 2, OpenCV 5.1) the centre error of such prints is 0.142 px RMS,
+median 0.049 (0.163 and 0.074 aligned in the template's shadow alone, 0.19 aligned once in the
+coarse step); what is left is still the largest centre error there is
+(``bench/detect_strata.py`` prints that stratum apart): a band of shade with two edges, a stone
+on the quiet zone as well, a burnt grey print in the shade, or a grey print fading into grey
+soil there.
 
 A stone lying on the quiet zone is not in the template and would pull the fit towards itself.
 After the first alignment the pixels of the quiet-zone strip that disagree with the template by
@@ -223,15 +227,18 @@ def _steps_near(step: Step) -> Tuple[Step, ...]:
 def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndarray, keep: Optional[np.ndarray],
                       data: np.ndarray, design: Optional[Tuple[np.ndarray, np.ndarray]] = None,
                       family: Sequence[Step] = COARSE_STEPS, by_rms: bool = False,
-                      ) -> Tuple[float, float, Optional[np.ndarray], Optional[Step]]:
+                      ) -> Tuple[float, float, Optional[np.ndarray], Optional[Step], Optional[np.ndarray]]:
     """(worst data cell's misfit, RMS misfit, the fitted print as the photo shows it, the step
-    that fits the whole print best) when the light may also step across the print along a
-    straight, soft edge (a pole's or a person's shadow). The first three are the chosen step's:
+    that fits the whole print best, the chosen step's light coefficients) when the light may
+    also step across the print along a straight, soft edge (a pole's or a person's shadow). The
+    first three and the last are the chosen step's:
     the one of ``family`` that leaves the smallest worst cell, or with ``by_rms`` the one that
     fits best (the smallest sum of squared misfits in grey levels, least squares' own, which is
-    also what picks the last item); all steps are fitted at once (normal equations, one 8x8
-    system per step). ``design``: the template's :func:`_design`, when cached (its light and
-    template x light columns are the model's without the step)."""
+    also what picks the fourth item; the worst cell is then not measured: NaN); all steps are
+    fitted at once (normal equations, one 8x8 system per step). ``design``: the template's
+    :func:`_design`, when cached (its light and template x light columns are the model's without
+    the step). The coefficients are those of [light (3), template x light (3), step, template x
+    step], as :func:`_unshaded` takes them."""
     h, w = template.shape
     warped = in_template_frame(crop, W, template.shape)
     use = warped >= 0
@@ -240,7 +247,7 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
     use = use.ravel()
     labels = data.ravel()[use]
     if use.sum() < 0.5 * template.size or not (labels >= 0).any():
-        return math.inf, math.inf, None, None
+        return math.inf, math.inf, None, None, None
     y = warped.ravel()[use].astype(np.float64)
     basis = (design if design is not None else _design(template))[0]
     tt, light = basis[:, 3], basis[:, :3].T  # the template (1 x it) and the light factors (3, h * w)
@@ -248,8 +255,11 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
     all_steps = shadow_steps(h, w, n_cells) if family is COARSE_STEPS else _step_images(h, w, n_cells, family)
     # Normal equations of [light (3), template x light (3), step, template x step] for every
     # step at once: the 6x6 block without the step is shared, the rest are matrix products.
-    F = basis[use, :6].T  # (6, N)
-    t, base, steps = tt[use], F[:3], all_steps[:, use]  # on the pixels used: (N,), (3, N), (S, N)
+    if use.all():  # the usual case: no copies
+        F, t, steps = basis[:, :6].T, tt, all_steps  # (6, N), (N,), (S, N)
+    else:
+        F, t, steps = basis[use, :6].T, tt[use], all_steps[:, use]  # on the pixels used
+    base = F[:3]
     S = steps.shape[0]
     M = np.empty((S, 8, 8))
     M[:, :6, :6] = F @ F.T
@@ -270,22 +280,18 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
         contrast = coef[k, 3:6] @ base[:, at] + coef[k, 7:8] * steps[k][:, at]
         return (y[at] - model) / np.maximum(contrast, 1.0)
 
-    inside = labels >= 0
-    onehot = np.zeros((int(inside.sum()), int(labels.max()) + 1))
-    onehot[np.arange(onehot.shape[0]), labels[inside]] = 1.0
-    counts = onehot.sum(axis=0)
-    full = counts >= 4
-
-    def worst_cells(k):  # (steps k,) worst data cell's mean squared misfit
-        return ((np.square(residual(k, inside)) @ onehot)[:, full] / counts[full]).max(axis=1)
-
     # least squares' own sum of squares, y.y - coef.rhs: no residual image per step
     fittest = int(np.argmin(float(y @ y) - np.einsum("sk,sk->s", coef, rhs)))
     if by_rms:
-        best = fittest
-        worst = float(worst_cells(slice(best, best + 1))[0])
+        best, worst = fittest, math.nan
     else:
-        all_worst = worst_cells(slice(None))
+        inside = labels >= 0
+        onehot = np.zeros((int(inside.sum()), int(labels.max()) + 1))
+        onehot[np.arange(onehot.shape[0]), labels[inside]] = 1.0
+        counts = onehot.sum(axis=0)
+        full = counts >= 4
+        # each step's worst data cell's mean squared misfit
+        all_worst = ((np.square(residual(slice(None), inside)) @ onehot)[:, full] / counts[full]).max(axis=1)
         best = int(np.argmin(all_worst))
         worst = float(all_worst[best])
     resid = residual(slice(best, best + 1), slice(None))
@@ -293,7 +299,7 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
     c, step = coef[best], all_steps[best]
     seen = c[:3] @ light + c[6] * step + tt * (c[3:6] @ light + c[7] * step)
     return (math.sqrt(worst), float(np.sqrt(np.mean(np.square(resid)))),
-            seen.reshape(h, w).astype(np.float32), family[fittest])
+            seen.reshape(h, w).astype(np.float32), family[fittest], c)
 
 
 def _convex(q: np.ndarray) -> bool:
@@ -355,14 +361,14 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
                     or (residual_bar is not None and fraction > residual_bar))
             if shadow and ((over and _near_bars(data_fraction, fraction, misfit_bar, residual_bar, SHADOW_REACH))
                            or (not over and fraction > SHADOW_TRY_RESIDUAL)):
-                shadow_cell, shadow_fraction, seen, fittest = _shadow_explained(crop, n, template, W, keep, data,
+                shadow_cell, shadow_fraction, seen, fittest, _ = _shadow_explained(crop, n, template, W, keep, data,
                                                                                 design)
                 if shadow_cell < data_fraction:  # the shadow explains it
                     plain_cell = data_fraction
                     data_fraction, fraction = shadow_cell, min(fraction, shadow_fraction)
                     if _near_bars(data_fraction, fraction, misfit_bar, residual_bar):
                         W, correlation, data_fraction, fraction = _realign_in_shadow(
-                            seen, fittest, strip, crop, src, W, keep, cell_px, n, template, data,
+                            seen, fittest, strip, crop, src, W, keep, cell_px, n, template, data, design,
                             (correlation, data_fraction, fraction))
                     if (misfit_bar is not None and side < SHADOW_CLEARANCE_SIDE_PX and plain_cell > misfit_bar
                             and data_fraction > SHADOW_CLEARANCE * misfit_bar):
@@ -405,7 +411,24 @@ REALIGN_REACH = 1.25
 #: only when that cell fitted as well) to 0.190/0.161, errors over 0.5 px from 7/11 to 5/3, one
 #: or two markers fewer of about 1400; on seed 4 one round left 0.153 px, two 0.137, three were
 #: no better than two. It costs about 12 % on those photos (seed 4, the same hour: 19.1 -> 21.3 s)
+#: Measured again with the rounds of UNSHADED_ROUNDS after them (the photos of seeds 1 and 2 with
+#: an edge across a print, 60 and 80 of them, centre error RMS px): 0.113 / 0.179 with 2 rounds,
+#: 0.116 / 0.181 with 1, 0.133 / 0.204 with none (0.136 / 0.201 before the rounds without the
+#: shadow)
 REALIGN_ROUNDS = 2
+#: the edge found among the steps near the coarse one is refined this many times among steps a
+#: third as far apart each time: one shift of :data:`STEP_SHIFTS` is 2.5 px on a 45 px print, and
+#: an edge misplaced by half that is taken out of the photo as a false edge of its own (the
+#: photos of seed 1 with an edge across a print: median centre error 0.050 px with the rounds in
+#: the template's shadow alone, 0.071 without the refinement)
+STEP_REFINEMENTS = 2
+#: ... and after REALIGN_ROUNDS, the plain template is aligned this many times to the photo with
+#: the refined shadow taken out (:func:`_unshaded`). Same photos as REALIGN_ROUNDS: 0.113 / 0.179
+#: px RMS with 2, 0.116 / 0.183 with 1; 0.136 / 0.201 with none and no refinement. The edge is
+#: carried over to each new alignment (:func:`_step_moved`): refined among the finest steps alone
+#: without that, 0.113 / 0.194 px; with all three families in every round, 0.113 / 0.174 for
+#: three times the fits. A floor on the step's depth (a fifth of the white) changed nothing
+UNSHADED_ROUNDS = 2
 
 
 def _near_bars(cell: float, fraction: float, misfit_bar: Optional[float], residual_bar: Optional[float],
@@ -415,55 +438,140 @@ def _near_bars(cell: float, fraction: float, misfit_bar: Optional[float], residu
             and (residual_bar is None or fraction <= reach * residual_bar))
 
 
+def _steps_finer(step: Step, level: int) -> Tuple[Step, ...]:
+    """The turns and shifts of :func:`_steps_near` divided by ``3 ** level`` around ``step``,
+    and its softness times (1 -/+ a share that shrinks as fast)."""
+    angle, offset, soft = step
+    k = 3.0 ** level
+    return tuple((angle + da / k, offset + do / k, soft * f) for da in STEP_TURNS_DEG for do in STEP_SHIFTS
+                 for f in (1.0 / (1.0 + 1.0 / k), 1.0, 1.0 + 1.0 / k))
+
+
 def _shadow_light(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndarray, keep: Optional[np.ndarray],
-                  data: np.ndarray, around: Step) -> Tuple[float, Optional[np.ndarray], Optional[Step]]:
-    """(RMS misfit, the print as the photo shows it, the step) for the shadow edge among
-    :func:`_steps_near` ``around`` that fits the whole print best."""
-    _, rms, seen, step = _shadow_explained(crop, n, template, W, keep, data, family=_steps_near(around), by_rms=True)
-    return rms, seen, step
+                  data: np.ndarray, design: Tuple[np.ndarray, np.ndarray], around: Step, coarse: bool = True,
+                  ) -> Tuple[float, Optional[np.ndarray], Optional[Step], Optional[np.ndarray]]:
+    """(RMS misfit, the print as the photo shows it, the step, its light coefficients) for the
+    shadow edge that fits the whole print best: the best of :func:`_steps_near` ``around``,
+    refined :data:`STEP_REFINEMENTS` times among ever finer steps about it. ``coarse=False``
+    takes ``around`` for an edge refined so before and carried over to this alignment
+    (:func:`_step_moved`), and refines it among the finest steps alone."""
+    coarse = coarse or STEP_REFINEMENTS < 1
+    if coarse:
+        _, rms, seen, step, coef = _shadow_explained(crop, n, template, W, keep, data, design, _steps_near(around),
+                                                     by_rms=True)
+    else:
+        rms, seen, step, coef = math.inf, None, around, None
+    for level in range(1 if coarse else STEP_REFINEMENTS, STEP_REFINEMENTS + 1):
+        if step is None:
+            break
+        _, finer_rms, finer_seen, finer_step, finer_coef = _shadow_explained(
+            crop, n, template, W, keep, data, design, _steps_finer(step, level), by_rms=True)
+        if finer_step is not None and finer_rms <= rms:
+            rms, seen, step, coef = finer_rms, finer_seen, finer_step, finer_coef
+    return rms, seen, step, coef
+
+
+def _step_moved(step: Step, H: np.ndarray, shape: Tuple[int, int], n_cells: float) -> Step:
+    """``step`` as it lies over the template after the template moved by ``H`` (old template
+    frame -> new): a shadow's edge stays where the photo has it while the print is aligned."""
+    h, w = shape
+    angle, offset, soft = step
+    turn = math.radians(angle)
+    normal, along = np.array([math.cos(turn), math.sin(turn)]), np.array([-math.sin(turn), math.cos(turn)])
+    on = offset * normal
+    g = np.array([on - 0.25 * along, on + 0.25 * along, on + (soft / n_cells) * normal])  # in _light_basis units
+    scale, mid = np.array([w, h], dtype=np.float64), np.array([(w - 1) / 2, (h - 1) / 2])
+    moved = cv2.perspectiveTransform((g * scale + mid).reshape(-1, 1, 2), H).reshape(3, 2)
+    q = (moved - mid) / scale
+    e = q[1] - q[0]
+    normal = np.array([e[1], -e[0]]) / max(float(np.hypot(*e)), 1e-12)
+    if normal @ (q[2] - q[0]) < 0:
+        normal = -normal
+    return (math.degrees(math.atan2(normal[1], normal[0])), float(normal @ q[0]),
+            float(normal @ (q[2] - q[0])) * n_cells)
+
+
+def _unshaded(crop: np.ndarray, W: np.ndarray, coef: np.ndarray, step: Step, shape: Tuple[int, int],
+              n_cells: float) -> np.ndarray:
+    """``crop`` with a fitted shadow's edge taken out: the photo as the print would show it in
+    the light without the step. ``coef`` and ``step`` are a fit of :func:`_shadow_explained` on
+    a template of ``shape`` aligned by ``W`` (template -> crop); the light and the step are laid
+    out over the photo's pixels, so the edge stays where the photo has it while the print moves.
+
+    Under that fit a pixel is ``black + c6 s + t (contrast + c7 s)`` for the template value
+    ``t`` and the step ``s``; it becomes ``black + t contrast``. The ground around the print
+    is brightened the same way, as the shade's light would be."""
+    h, w = shape
+    rows, cols = np.mgrid[0:crop.shape[0], 0:crop.shape[1]].astype(np.float64)
+    at = cv2.perspectiveTransform(np.stack([cols, rows], axis=-1).reshape(-1, 1, 2), np.linalg.inv(W))
+    at = at.reshape(crop.shape + (2,))
+    gx, gy = (at[..., 0] - (w - 1) / 2) / w, (at[..., 1] - (h - 1) / 2) / h  # as _light_basis
+    angle, offset, soft = step
+    turn = math.radians(angle)
+    s = np.clip((math.cos(turn) * gx + math.sin(turn) * gy - offset) * (n_cells / soft) + 0.5, 0.0, 1.0)
+    black = coef[0] + coef[1] * gx + coef[2] * gy
+    contrast = np.maximum(coef[3] + coef[4] * gx + coef[5] * gy, 1.0)
+    # a fit that darkens the contrast past a quarter of itself is not a shadow to divide out
+    gain = contrast / np.maximum(contrast + coef[7] * s, 0.25 * contrast)
+    return (black + (crop - black - coef[6] * s) * gain).astype(np.float32)
 
 
 def _realign_in_shadow(seen: np.ndarray, fittest: Step, strip: np.ndarray, crop: np.ndarray, src: np.ndarray,
                        W: np.ndarray, keep: Optional[np.ndarray], cell_px: float, n: int, template: np.ndarray,
-                       data: np.ndarray, current: Tuple[float, float, float]) -> Tuple[np.ndarray, float, float, float]:
-    """Align again with the template as the fitted shadow shows it: ECC corrects light for the
-    print as a whole, so a shadow's edge across it pulls the plain template's alignment towards
-    the edge. ``seen`` is the print in the coarse step that left the smallest worst cell,
-    ``fittest`` the coarse step that fits the whole print best, ``current`` the first
-    alignment's (correlation, worst data cell's misfit, RMS misfit); returns (warp, correlation,
-    worst data cell's misfit, RMS misfit).
+                       data: np.ndarray, design: Tuple[np.ndarray, np.ndarray],
+                       current: Tuple[float, float, float]) -> Tuple[np.ndarray, float, float, float]:
+    """Align again in the fitted shadow: ECC corrects light for the print as a whole, so a
+    shadow's edge across it pulls the plain template's alignment towards the edge. ``seen`` is
+    the print in the coarse step that left the smallest worst cell, ``fittest`` the coarse step
+    that fits the whole print best, ``current`` the first alignment's (correlation, worst data
+    cell's misfit, RMS misfit); returns (warp, correlation, worst data cell's misfit, RMS
+    misfit).
 
     What the bars judge is measured as it always was: aligned in ``seen``, the read takes that
     alignment's misfits when its worst cell fits at least as well (within 2 %). Where the print
-    lies is found apart: the edge is refined (:func:`_shadow_light`) and the print aligned in it
-    :data:`REALIGN_ROUNDS` times, and the alignment whose refined shadow fits the whole print best
-    is kept, the first one included. Misfits and placement are kept apart because each refined
-    round is one more chance for a look-alike's light patch to pass for cells: measured on the
-    refined alignment, small look-alikes beside 9.5-12 px markers read as ids 2 -> 5 times
+    lies is found apart, in two ways: first (:data:`REALIGN_ROUNDS`) the template as the refined
+    shadow (:func:`_shadow_light`) shows it is aligned to the photo; then
+    (:data:`UNSHADED_ROUNDS`), from the best alignment so far, the plain template is aligned to
+    the photo with that shadow taken out (:func:`_unshaded`), since a shadow drawn on the
+    template moves with it while the photo's stays put. After each round the edge is carried
+    over to the new alignment (:func:`_step_moved`) and refined there among the finest steps
+    alone. The alignment whose refined shadow fits the whole print best is kept, the first one
+    included. Misfits and placement are kept apart because each refined round is one more chance
+    for a look-alike's light patch to pass for cells: measured on the refined alignment, small
+    look-alikes beside 9.5-12 px markers read as ids 2 -> 5 times
     (``tests/test_second_look.py``).
     """
     misfits = current[1:]
     start = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W).reshape(4, 2)
     run = _run_ecc(seen, strip, crop, src, start, cell_px)
     if run is not None:
-        cell, fraction, _, _ = _shadow_explained(crop, n, template, run[0], keep, data)
+        cell, fraction = _shadow_explained(crop, n, template, run[0], keep, data, design)[:2]
         if cell <= current[1] * 1.02:
             misfits = (cell, fraction)
-    rms, seen, step = _shadow_light(crop, n, template, W, keep, data, around=fittest)
-    best_W, best_correlation, best_rms = W, current[0], rms
-    Wk = W
-    for _ in range(REALIGN_ROUNDS if seen is not None else 0):
-        start = cv2.perspectiveTransform(src.reshape(-1, 1, 2), Wk).reshape(4, 2)
-        run = _run_ecc(seen, strip, crop, src, start, cell_px)
-        if run is None:
-            break
-        Wk, correlation = run[0], run[1]
-        rms, seen, step = _shadow_light(crop, n, template, Wk, keep, data, around=step)
-        if seen is None:
-            break
-        if rms < best_rms:
-            best_W, best_correlation, best_rms = Wk, correlation, rms
-    return (best_W, best_correlation) + tuple(misfits)
+    rms, seen, step, coef = _shadow_light(crop, n, template, W, keep, data, design, fittest)
+    if seen is None:
+        return (W, current[0]) + tuple(misfits)
+    best = (rms, W, current[0], seen, step, coef)
+    n_cells = n + 2 * QUIET_CELLS
+    for unshade, rounds in ((False, REALIGN_ROUNDS), (True, UNSHADED_ROUNDS)):
+        rms, Wk, correlation, seen, step, coef = best
+        for _ in range(rounds):
+            start = cv2.perspectiveTransform(src.reshape(-1, 1, 2), Wk).reshape(4, 2)
+            if unshade:
+                run = _run_ecc(template, strip, _unshaded(crop, Wk, coef, step, template.shape, n_cells), src, start,
+                               cell_px, design)
+            else:
+                run = _run_ecc(seen, strip, crop, src, start, cell_px)
+            if run is None:
+                break
+            step = _step_moved(step, np.linalg.inv(run[0]) @ Wk, template.shape, n_cells)
+            Wk, correlation = run[0], run[1]
+            rms, seen, step, coef = _shadow_light(crop, n, template, Wk, keep, data, design, step, coarse=False)
+            if seen is None:
+                break
+            if rms < best[0]:
+                best = (rms, Wk, correlation, seen, step, coef)
+    return (best[1], best[2]) + tuple(misfits)
 
 
 def _completed(quad: np.ndarray, k: int) -> np.ndarray:

@@ -1,5 +1,7 @@
 """Template alignment (find_gcp.refine) against the generator's exact truth."""
 
+import math
+
 import cv2
 import numpy as np
 import pytest
@@ -190,7 +192,57 @@ def test_a_sharp_shadow_edge_is_refined_before_the_print_is_aligned_in_it(monkey
     # aligned once in the best coarse step these were 0.15 px RMS, up to 0.32 (OpenCV 5.1)
     assert rms(refined) < 0.1 and refined.max() < 0.2, refined
     monkeypatch.setattr(refine, "REALIGN_ROUNDS", 0)  # the edge found, the print not aligned in it
+    monkeypatch.setattr(refine, "UNSHADED_ROUNDS", 0)
     assert rms(errors()) > 1.5 * rms(refined)
+
+
+def _edge_through_print(k):
+    from find_gcp.synthetic.effects import Shadow
+
+    # a half-plane's soft edge anywhere within 0.3 of the side from the centre, as on the strata bench
+    rng = np.random.default_rng(100 + k)
+    side, angle = float(rng.uniform(20, 45)), float(rng.uniform(0, 180))
+    centre = (60.0 + rng.uniform(-0.5, 0.5), 60.0 + rng.uniform(-0.5, 0.5))
+    offset, turn = float(rng.uniform(-0.3, 0.3)) * side, math.radians(angle)
+    shadow = Shadow(col=centre[0] - offset * math.sin(turn), row=centre[1] + offset * math.cos(turn), angle_deg=angle,
+                    darkness=float(rng.uniform(0.35, 0.55)), softness_px=float(rng.uniform(2, 6)))
+    grey = k % 2 == 1
+    view = render_marker_patch(side, centre, size=(120, 120), marker_id=int(rng.integers(32)), dictionary="DICT_3X3_32",
+                               rotation_deg=float(rng.uniform(0, 360)), white=95.0 if grey else 230.0,
+                               quiet_zone_cells=2.0 if grey else 1.0, background="textured",
+                               effects=Effects(blur_sigma=0.7, noise_sigma=2.0, shadows=(shadow,)), seed=k)
+    return cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY), view.markers[0]
+
+
+def test_the_shadow_is_taken_out_of_the_photo_before_the_print_is_aligned_again(monkeypatch):
+    # a shadow drawn on the template moves with it as it aligns, the photo's stays put: the plain
+    # template aligned to the photo with the refined edge divided out is not pulled by the edge
+    from find_gcp import refine
+
+    def errors():
+        out = []
+        for k in range(12):
+            img, truth = _edge_through_print(k)
+            a = align_marker(img, np.asarray(truth.corners), marker_cells("DICT_3X3_32", truth.marker_id),
+                             misfit_bar=0.22)
+            assert a.refined and a.data_residual <= 0.22  # a read the drone preset keeps
+            out.append(float(np.hypot(*np.subtract(quad_centre(a.corners), truth.centre))))
+        return np.array(out)
+
+    def rms(errors):
+        return float(np.sqrt(np.mean(np.square(errors))))
+
+    both = errors()
+    monkeypatch.setattr(refine, "UNSHADED_ROUNDS", 0)
+    refined_only = errors()
+    monkeypatch.setattr(refine, "STEP_REFINEMENTS", 0)
+    neither = errors()
+    # OpenCV 5.1 and 4.8: 0.022 px RMS, at most 0.05; 0.046 aligned only in the template's
+    # shadow, the edge refined among finer steps; 0.066 among the near steps alone (the code
+    # before either: 0.080, up to 0.23)
+    assert rms(both) < 0.03 and both.max() < 0.06, both
+    assert rms(refined_only) > 1.5 * rms(both)
+    assert rms(neither) > 1.25 * rms(refined_only)
 
 
 def test_the_fit_changes_smoothly_with_the_markers_size():
