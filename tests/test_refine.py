@@ -170,30 +170,33 @@ def _sharp_shadow(k):
     return _grey_print_in_shadow(shadow, 50, (60.3, 59.8), 2 + 3 * k, 11 * k, 20 + k)
 
 
+def _kept_centre_errors(prints, count):
+    """Centre errors (px) of ``count`` shadowed prints ``prints(k)``, each aligned as the drone
+    preset's bar keeps it."""
+    out = []
+    for k in range(count):
+        img, truth = prints(k)
+        a = align_marker(img, np.asarray(truth.corners), marker_cells("DICT_3X3_32", truth.marker_id), misfit_bar=0.22)
+        assert a.refined and a.data_residual <= 0.22  # a read the drone preset keeps
+        out.append(float(np.hypot(*np.subtract(quad_centre(a.corners), truth.centre))))
+    return np.array(out)
+
+
+def _rms(errors):
+    return float(np.sqrt(np.mean(np.square(errors))))
+
+
 def test_a_sharp_shadow_edge_is_refined_before_the_print_is_aligned_in_it(monkeypatch):
     # the coarse steps are a cell soft and most of a cell apart: aligned in such a step, a print
     # crossed by a sharp edge moved by up to a pixel; the refined edge keeps it in place
     from find_gcp import refine
 
-    def errors():
-        out = []
-        for k in range(8):
-            img, truth = _sharp_shadow(k)
-            a = align_marker(img, np.asarray(truth.corners), marker_cells("DICT_3X3_32", truth.marker_id),
-                             misfit_bar=0.22)
-            assert a.refined and a.data_residual <= 0.22  # a read the drone preset keeps
-            out.append(float(np.hypot(*np.subtract(quad_centre(a.corners), truth.centre))))
-        return np.array(out)
-
-    def rms(errors):
-        return float(np.sqrt(np.mean(np.square(errors))))
-
-    refined = errors()
+    refined = _kept_centre_errors(_sharp_shadow, 8)
     # aligned once in the best coarse step these were 0.15 px RMS, up to 0.32 (OpenCV 5.1)
-    assert rms(refined) < 0.1 and refined.max() < 0.2, refined
+    assert _rms(refined) < 0.1 and refined.max() < 0.2, refined
     monkeypatch.setattr(refine, "REALIGN_ROUNDS", 0)  # the edge found, the print not aligned in it
     monkeypatch.setattr(refine, "UNSHADED_ROUNDS", 0)
-    assert rms(errors()) > 1.5 * rms(refined)
+    assert _rms(_kept_centre_errors(_sharp_shadow, 8)) > 1.5 * _rms(refined)
 
 
 def _edge_through_print(k):
@@ -219,30 +222,17 @@ def test_the_shadow_is_taken_out_of_the_photo_before_the_print_is_aligned_again(
     # template aligned to the photo with the refined edge divided out is not pulled by the edge
     from find_gcp import refine
 
-    def errors():
-        out = []
-        for k in range(12):
-            img, truth = _edge_through_print(k)
-            a = align_marker(img, np.asarray(truth.corners), marker_cells("DICT_3X3_32", truth.marker_id),
-                             misfit_bar=0.22)
-            assert a.refined and a.data_residual <= 0.22  # a read the drone preset keeps
-            out.append(float(np.hypot(*np.subtract(quad_centre(a.corners), truth.centre))))
-        return np.array(out)
-
-    def rms(errors):
-        return float(np.sqrt(np.mean(np.square(errors))))
-
-    both = errors()
+    both = _kept_centre_errors(_edge_through_print, 12)
     monkeypatch.setattr(refine, "UNSHADED_ROUNDS", 0)
-    refined_only = errors()
+    refined_only = _kept_centre_errors(_edge_through_print, 12)
     monkeypatch.setattr(refine, "STEP_REFINEMENTS", 0)
-    neither = errors()
+    neither = _kept_centre_errors(_edge_through_print, 12)
     # OpenCV 5.1 and 4.8: 0.022 px RMS, at most 0.05; 0.046 aligned only in the template's
     # shadow, the edge refined among finer steps; 0.066 among the near steps alone (the code
     # before either: 0.080, up to 0.23)
-    assert rms(both) < 0.03 and both.max() < 0.06, both
-    assert rms(refined_only) > 1.5 * rms(both)
-    assert rms(neither) > 1.25 * rms(refined_only)
+    assert _rms(both) < 0.03 and both.max() < 0.06, both
+    assert _rms(refined_only) > 1.5 * _rms(both)
+    assert _rms(neither) > 1.25 * _rms(refined_only)
 
 
 def test_the_fit_changes_smoothly_with_the_markers_size():
