@@ -188,27 +188,38 @@ def spot_like(value: Union[str, int], marker_id: int) -> bool:
 
 
 @lru_cache(maxsize=32)
+@lru_cache(maxsize=64)
+def turned_bits(value: Union[str, int], first: Optional[int] = None) -> np.ndarray:
+    """Every id's inner bits in its four turns, read-only (ids, 4, k * k) bool: ``[i, t]`` is id
+    ``i`` turned clockwise by ``t`` quarter turns, flattened row by row. The first ``first`` ids
+    only, when given."""
+    name = resolve_name(value)
+    n = info(name).n_markers if first is None else min(first, info(name).n_markers)
+    ids = np.stack([marker_bits(name, i).astype(bool) for i in range(n)])  # (n, k, k)
+    out = np.stack([np.rot90(ids, -turn, axes=(1, 2)).reshape(n, -1) for turn in range(4)], axis=1)
+    out.setflags(write=False)
+    return out
+
+
 def min_distance(value: Union[str, int], first: Optional[int] = None) -> int:
     """The fewest cells in which two ids differ in any turn, or one id from itself turned (a
     marker is read in whichever turn fits; 0 when some id looks the same turned): 1 in the 3x3
     set, where one misread cell is another id, 3 in DICT_4X4_100. Among the ``first`` ids only,
     when given. Counted from the bits, so it does not depend on the OpenCV version (whose
     ``maxCorrectionBits`` differs between 4.8 and 5.x for some sets)."""
-    name = resolve_name(value)
-    n = info(name).n_markers if first is None else min(first, info(name).n_markers)
-    ids = np.stack([marker_bits(name, i).astype(bool) for i in range(n)])  # (n, k, k)
-    weights = 1 << np.arange(ids[0].size, dtype=np.uint64)
-    codes = [(np.rot90(ids, turn, axes=(1, 2)).reshape(n, -1) * weights).sum(axis=1, dtype=np.uint64)
-             for turn in range(4)]
+    bits = turned_bits(value, first)  # (n, 4, k * k)
+    n, size = bits.shape[0], bits.shape[2]
+    weights = 1 << np.arange(size, dtype=np.uint64)
+    codes = [(bits[:, turn] * weights).sum(axis=1, dtype=np.uint64) for turn in range(4)]
     popcount = np.array([bin(b).count("1") for b in range(256)], dtype=np.uint8)
-    best = ids[0].size
+    best = size
     for turn, turned in enumerate(codes):
         for start in range(0, n, 256):  # a block of ids against every id, as bytes
             xor = codes[0][start:start + 256, None] ^ turned[None, :]
             d = popcount[xor.view(np.uint8)].reshape(*xor.shape, 8).sum(axis=2)
             if turn == 0:
                 block = np.arange(start, min(start + 256, n))
-                d[block - start, block] = ids[0].size  # an id is not another id
+                d[block - start, block] = size  # an id is not another id
             best = min(best, int(d.min()))
     return best
 

@@ -95,14 +95,10 @@ SAME_QUAD = 0.1
 @lru_cache(maxsize=64)
 def _codes(dictionary: str) -> Tuple[np.ndarray, np.ndarray]:
     """Every id's inner bits in its four turns: (bits (ids*4, k*k) bool, (id, turn) pairs)."""
-    info = dictionaries.info(dictionary)
-    rows, keys = [], []
-    for marker_id in range(info.n_markers):
-        bits = dictionaries.marker_bits(dictionary, marker_id).astype(bool)
-        for turn in range(4):
-            rows.append(np.rot90(bits, -turn).reshape(-1))
-            keys.append((marker_id, turn))
-    return np.array(rows), np.array(keys)
+    bits = dictionaries.turned_bits(dictionary)
+    n = bits.shape[0]
+    keys = np.stack(np.meshgrid(np.arange(n), np.arange(4), indexing="ij"), axis=-1).reshape(-1, 2)
+    return bits.reshape(n * 4, -1), keys
 
 
 @lru_cache(maxsize=64)
