@@ -26,8 +26,8 @@ twice with the plain template, to the photo with the shadow taken out, since a s
 the template moves with it while the photo's stays put. The edge is tried on reads over their
 bars and on clean reads whose whole fit misfits by more than :data:`SHADOW_TRY_RESIDUAL`. On
 the strata bench (seeds 1 and 2, OpenCV 5.1) the centre error of such prints is 0.142 px RMS,
-median 0.049 (0.163 and 0.074 aligned in the template's shadow alone, 0.19 aligned once in the
-coarse step); what is left is still the largest centre error there is
+median 0.049 (0.163 and 0.074 aligned in the template's shadow alone; on seed 1, 0.19 aligned
+once in the coarse step); what is left is still the largest centre error there is
 (``bench/detect_strata.py`` prints that stratum apart): a band of shade with two edges, a stone
 on the quiet zone as well, a burnt grey print in the shade, or a grey print fading into grey
 soil there.
