@@ -45,7 +45,7 @@ import logging
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Optional, Sequence, Tuple
+from typing import Optional, Sequence, Tuple, Union
 
 import cv2
 import numpy as np
@@ -105,12 +105,18 @@ def _template(cells_key: bytes, n: int, p: int, blur_key: int,
     return template, strip, data, _design(template)
 
 
+def _light_coordinates(cols: np.ndarray, rows: np.ndarray, h: int, w: int) -> Tuple[np.ndarray, np.ndarray]:
+    """The light model's x and y at template pixels (``cols``, ``rows``) of an ``h`` x ``w``
+    template: -1/2 .. 1/2 across it, 0 at its centre."""
+    return (cols - (w - 1) / 2) / w, (rows - (h - 1) / 2) / h
+
+
 @lru_cache(maxsize=64)
 def _light_basis(h: int, w: int) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Light that falls off linearly across the print (a shadow's soft edge, vignetting): the
     factors 1, x and y over the template, x and y from -1/2 to 1/2 (read-only, cached)."""
     rows, cols = np.mgrid[0:h, 0:w]
-    basis = (np.ones((h, w)), (cols - (w - 1) / 2) / w, (rows - (h - 1) / 2) / h)
+    basis = (np.ones((h, w)),) + _light_coordinates(cols, rows, h, w)
     for b in basis:
         b.setflags(write=False)
     return basis
@@ -205,10 +211,18 @@ def _step_images(h: int, w: int, n_cells: float, steps: Sequence[Step]) -> np.nd
     angle, offset, soft = (np.array(v, dtype=np.float64)[:, None] for v in zip(*steps))
     turns, which = np.unique(np.radians(angle[:, 0]), return_inverse=True)  # few directions, many steps
     out = (np.outer(np.cos(turns), gx.ravel()) + np.outer(np.sin(turns), gy.ravel()))[which.ravel()]
-    out -= offset
-    out *= n_cells / soft
-    out += 0.5
-    return np.clip(out, 0.0, 1.0, out=out)
+    return _ramp(out, offset, soft, n_cells)
+
+
+def _ramp(across: np.ndarray, offset: Union[float, np.ndarray], soft: Union[float, np.ndarray],
+          n_cells: float) -> np.ndarray:
+    """A step's light (0 lit .. 1 shaded) at distances ``across`` its direction (light-model
+    units, as :func:`_light_coordinates`), for edges at ``offset`` ``soft`` cells wide over a
+    template ``n_cells`` across; works in ``across`` itself."""
+    across -= offset
+    across *= n_cells / soft
+    across += 0.5
+    return np.clip(across, 0.0, 1.0, out=across)
 
 
 @lru_cache(maxsize=64)
@@ -479,10 +493,10 @@ def _step_moved(step: Step, H: np.ndarray, shape: Tuple[int, int], n_cells: floa
     turn = math.radians(angle)
     normal, along = np.array([math.cos(turn), math.sin(turn)]), np.array([-math.sin(turn), math.cos(turn)])
     on = offset * normal
-    g = np.array([on - 0.25 * along, on + 0.25 * along, on + (soft / n_cells) * normal])  # in _light_basis units
+    g = np.array([on - 0.25 * along, on + 0.25 * along, on + (soft / n_cells) * normal])  # as _light_coordinates
     scale, mid = np.array([w, h], dtype=np.float64), np.array([(w - 1) / 2, (h - 1) / 2])
     moved = cv2.perspectiveTransform((g * scale + mid).reshape(-1, 1, 2), H).reshape(3, 2)
-    q = (moved - mid) / scale
+    q = np.stack(_light_coordinates(moved[:, 0], moved[:, 1], h, w), axis=1)
     e = q[1] - q[0]
     normal = np.array([e[1], -e[0]]) / max(float(np.hypot(*e)), 1e-12)
     if normal @ (q[2] - q[0]) < 0:
@@ -505,10 +519,10 @@ def _unshaded(crop: np.ndarray, W: np.ndarray, coef: np.ndarray, step: Step, sha
     rows, cols = np.mgrid[0:crop.shape[0], 0:crop.shape[1]].astype(np.float64)
     at = cv2.perspectiveTransform(np.stack([cols, rows], axis=-1).reshape(-1, 1, 2), np.linalg.inv(W))
     at = at.reshape(crop.shape + (2,))
-    gx, gy = (at[..., 0] - (w - 1) / 2) / w, (at[..., 1] - (h - 1) / 2) / h  # as _light_basis
+    gx, gy = _light_coordinates(at[..., 0], at[..., 1], h, w)
     angle, offset, soft = step
     turn = math.radians(angle)
-    s = np.clip((math.cos(turn) * gx + math.sin(turn) * gy - offset) * (n_cells / soft) + 0.5, 0.0, 1.0)
+    s = _ramp(math.cos(turn) * gx + math.sin(turn) * gy, offset, soft, n_cells)
     black = coef[0] + coef[1] * gx + coef[2] * gy
     contrast = np.maximum(coef[3] + coef[4] * gx + coef[5] * gy, 1.0)
     # a fit that darkens the contrast past a quarter of itself is not a shadow to divide out
