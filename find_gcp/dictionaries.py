@@ -201,6 +201,7 @@ def turned_bits(value: Union[str, int], first: Optional[int] = None) -> np.ndarr
     return out
 
 
+@lru_cache(maxsize=64)
 def min_distance(value: Union[str, int], first: Optional[int] = None) -> int:
     """The fewest cells in which two ids differ in any turn, or one id from itself turned (a
     marker is read in whichever turn fits; 0 when some id looks the same turned): 1 in the 3x3
