@@ -157,7 +157,10 @@ SPOT_MISFIT_FACTOR = 0.7
 #: markers, OpenCV 5.1) 10 of the 14 false reads on the photos without markers were spot-like ids
 #: under 20 px. No shadow for them: false reads 21 -> 11 in all, true markers 8703 -> 8684; the
 #: tighter bar as well: 11 -> 7 (4 on the photos without markers), 8642 (DICT_4X4_100, seeds
-#: 1-3: false reads 39 -> 21, all id 17; true markers 4894 = 4894: no survey id is spot-like)
+#: 1-3: false reads 39 -> 21, all id 17; true markers 4894 = 4894: no survey id is spot-like).
+#: Larger spot-like reads are judged in the coarse shadow steps alone (``align_marker(
+#: refined_edge=False)``, see ``refine.LARGE_SHADOW_SIDE_PX``): in the refined edge as well, 3
+#: dark squares of 36-42 px with one light square in them read as id 17 on DICT_4X4_100 seeds 1-3
 SMALL_SPOT_SIDE_PX = 20.0
 SMALL_SPOT_MISFIT_FACTOR = 0.55
 #: reads whose sides are shorter than this (cells of under 2.4 px in the 3x3 set)...
@@ -684,7 +687,8 @@ class Detector:
             misfit = self.misfit_bar(marker_id, side)
             alignment = align_marker(gray, quad, expected, border_bits=self.border_bits,
                                      retry_corners=require_fit is None, misfit_bar=misfit, residual_bar=require_fit,
-                                     blur_px=blur_px, shadow=not self._small_spot(marker_id, side))
+                                     blur_px=blur_px, shadow=not self._small_spot(marker_id, side),
+                                     refined_edge=not dictionaries.spot_like(self.config.dictionary, marker_id))
             quad = alignment.corners
             if alignment.refined and math.isfinite(alignment.data_residual):
                 fit_residual = alignment.data_residual

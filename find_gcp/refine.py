@@ -23,7 +23,10 @@ alignment towards the edge. When the shadow's edge explains a misfit, the edge i
 (direction, offset and softness around the best of the coarse steps, then among ever finer
 steps) and the marker aligned again: twice with the template as that shadow shows it, then
 twice with the plain template, to the photo with the shadow taken out, since a shadow drawn on
-the template moves with it while the photo's stays put. The edge is tried on reads over their
+the template moves with it while the photo's stays put. Reads are judged in the coarse steps,
+which are a cell soft; a print of 16 px or more still over its bar (not of a spot-like id) is
+judged once more in the refined edge, since a shadow's edge is a few pixels soft, a fraction of
+such a print's cell. The edge is tried on reads over their
 bars and on clean reads whose whole fit misfits by more than :data:`SHADOW_TRY_RESIDUAL`. On
 the strata bench (seeds 1 and 2, OpenCV 5.1) the centre error of such prints is 0.142 px RMS,
 median 0.049 (0.163 and 0.074 aligned in the template's shadow alone; on seed 1, 0.19 aligned
@@ -325,7 +328,7 @@ def _convex(q: np.ndarray) -> bool:
 def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, border_bits: int = 1,
                  blur_px: float = PHOTO_BLUR_PX, retry_corners: bool = True,
                  misfit_bar: Optional[float] = None, residual_bar: Optional[float] = None,
-                 shadow: bool = True) -> Alignment:
+                 shadow: bool = True, refined_edge: bool = True) -> Alignment:
     """Refine a decoded marker's corners by aligning its ideal template (see the module text).
 
     ``corners`` are OpenCV's (4, 2) in the marker's own order, ``cells`` its boolean cell
@@ -338,8 +341,10 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
     print, and the smaller are kept (``data_residual``, ``residual``): a shadow explains a true
     marker's misfit. When it does, the marker is aligned again in that shadow. A small read that
     only the shadow brings under ``misfit_bar`` must clear :data:`SHADOW_CLEARANCE` of it, or it
-    keeps the plain template's worst cell. ``shadow=False``
-    tries no shadow: the misfits are the plain template's.
+    keeps the plain template's worst cell; a large one still over it is judged in the refined
+    edge too (:data:`LARGE_SHADOW_SIDE_PX`), unless ``refined_edge=False`` holds it to the coarse
+    steps (for ids that must fit more closely). ``shadow=False`` tries no shadow: the misfits are
+    the plain template's.
     """
     quad = np.asarray(corners, dtype=np.float64).reshape(4, 2)
     n = int(cells.shape[0])
@@ -380,11 +385,19 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
                 if shadow_cell < data_fraction:  # the shadow explains it
                     plain_cell = data_fraction
                     data_fraction, fraction = shadow_cell, min(fraction, shadow_fraction)
-                    if _near_bars(data_fraction, fraction, misfit_bar, residual_bar):
-                        W, correlation, data_fraction, fraction = _realign_in_shadow(
+                    large = side >= LARGE_SHADOW_SIDE_PX
+                    refine_edge = large and refined_edge
+                    if _near_bars(data_fraction, fraction, misfit_bar, residual_bar,
+                                  LARGE_REALIGN_REACH if refine_edge else REALIGN_REACH):
+                        W, correlation, data_fraction, fraction, edge = _realign_in_shadow(
                             seen, fittest, strip, crop, src, W, keep, cell_px, n, template, data, design,
                             (correlation, data_fraction, fraction))
-                    if (misfit_bar is not None and side < SHADOW_CLEARANCE_SIDE_PX and plain_cell > misfit_bar
+                        if misfit_bar is not None and data_fraction > misfit_bar and edge is not None and refine_edge:
+                            fine_cell, fine_fraction = _shadow_explained(crop, n, template, W, keep, data, design,
+                                                                         _steps_finer(edge, STEP_REFINEMENTS))[:2]
+                            if fine_cell < data_fraction:
+                                data_fraction, fraction = fine_cell, min(fraction, fine_fraction)
+                    if (misfit_bar is not None and not large and plain_cell > misfit_bar
                             and data_fraction > SHADOW_CLEARANCE * misfit_bar):
                         data_fraction = plain_cell  # scraped under: not explained (SHADOW_CLEARANCE)
             refined = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W).reshape(4, 2) + [c0, r0]
@@ -403,7 +416,7 @@ SHADOW_REACH = 3.0
 #: OpenCV 5.1) centre RMS 0.086-0.090 -> 0.079-0.084 px, the same markers within one of 1960
 #: per seed, about 1 ms more per dense photo; at 0.06 no better, at 0.10 half the gain
 SHADOW_TRY_RESIDUAL = 0.08
-#: a read with sides under SHADOW_CLEARANCE_SIDE_PX whose worst cell is over its bar and that
+#: a read with sides under LARGE_SHADOW_SIDE_PX whose worst cell is over its bar and that
 #: only a shadow's edge brings under it must clear this share of the bar. The edge is the best of
 #: 56 for that cell, with light and contrast of its own, and the print is aligned again in it:
 #: freedom the plain template lacks, so the worst cell always fits better in some edge. On the
@@ -414,11 +427,27 @@ SHADOW_TRY_RESIDUAL = 0.08
 #: false reads (spot-like id 17, which gets no edge) unchanged. Tuned on those seeds.
 SHADOW_CLEARANCE = 0.95
 #: ... above this size no look-alike came in through an edge, and applied there the rule cost 6
-#: more true markers over 20 px: prints across a band of shade, which one edge explains in part
-SHADOW_CLEARANCE_SIDE_PX = 16.0
+#: more true markers over 20 px: prints across a band of shade, which one edge explains in part.
+#: Reads this large get more of the shadow instead: they are aligned again in it further from
+#: their bars (LARGE_REALIGN_REACH), and one still over its bar after that is judged once more,
+#: in the edge as the realignment refined it (the steps of the last refinement about it, by
+#: worst cell). The coarse steps are a cell soft and most of a cell apart, while a shadow's
+#: edge is a few pixels soft wherever it falls: 0.2-0.5 of a cell on a 50 px print, so a
+#: coarse step misfits the cells along the edge. A 55 px grey print with a sharp edge across
+#: it: worst cell 0.22 in the coarse steps, 0.03 in the refined edge. Spot-like ids are held to
+#: the coarse steps (``refined_edge=False``, see ``detect.SPOT_MISFIT_FACTOR``). On the strata
+#: bench (OpenCV 5.1) the two found 28 more markers on 3x3 seeds 1-5 (800 photos; all of 17 px
+#: and more), false reads 5 = 5, and 12 more on DICT_4X4_100 seeds 1-3, false reads 21 = 21.
+#: The refined edge alone, before spot-like ids were held back: 17 of 31 on the 3x3 seeds; at
+#: every size instead of from 16 px, 4 more (under 20 px) and no false read either, but the
+#: refined rounds are the freedom SHADOW_CLEARANCE holds small reads to
+LARGE_SHADOW_SIDE_PX = 16.0
 #: a read is aligned again in its shadow only when its misfits are within this factor of the
-#: bars it must clear: a look-alike far over them would be dropped however it aligned
+#: bars it must clear: a look-alike far over them would be dropped however it aligned...
 REALIGN_REACH = 1.25
+#: ...or, from LARGE_SHADOW_SIDE_PX on, this factor (14 of the 31 markers above; at 3, the
+#: same markers)
+LARGE_REALIGN_REACH = 2.0
 #: alignments in the refined shadow (:func:`_realign_in_shadow`). On the strata bench (OpenCV
 #: 5.1, the photos of seeds 2 and 3 with a shadow's edge across a print) the centre error of such
 #: prints went from 0.221/0.265 px RMS (aligned once in the best coarse step by worst cell, kept
@@ -533,13 +562,13 @@ def _unshaded(crop: np.ndarray, W: np.ndarray, coef: np.ndarray, step: Step, sha
 def _realign_in_shadow(seen: np.ndarray, fittest: Step, strip: np.ndarray, crop: np.ndarray, src: np.ndarray,
                        W: np.ndarray, keep: Optional[np.ndarray], cell_px: float, n: int, template: np.ndarray,
                        data: np.ndarray, design: Tuple[np.ndarray, np.ndarray],
-                       current: Tuple[float, float, float]) -> Tuple[np.ndarray, float, float, float]:
+                       current: Tuple[float, float, float]) -> Tuple[np.ndarray, float, float, float, Optional[Step]]:
     """Align again in the fitted shadow: ECC corrects light for the print as a whole, so a
     shadow's edge across it pulls the plain template's alignment towards the edge. ``seen`` is
     the print in the coarse step that left the smallest worst cell, ``fittest`` the coarse step
     that fits the whole print best, ``current`` the first alignment's (correlation, worst data
     cell's misfit, RMS misfit); returns (warp, correlation, worst data cell's misfit, RMS
-    misfit).
+    misfit, the refined edge at that warp, None when no edge was refined).
 
     What the bars judge is measured as it always was: aligned in ``seen``, the read takes that
     alignment's misfits when its worst cell fits at least as well (within 2 %). Where the print
@@ -553,7 +582,8 @@ def _realign_in_shadow(seen: np.ndarray, fittest: Step, strip: np.ndarray, crop:
     included. Misfits and placement are kept apart because each refined round is one more chance
     for a look-alike's light patch to pass for cells: measured on the refined alignment, small
     look-alikes beside 9.5-12 px markers read as ids 2 -> 5 times
-    (``tests/test_second_look.py``).
+    (``tests/test_second_look.py``). Large reads still over their bars are judged once more in
+    the returned edge, by :func:`align_marker` (:data:`LARGE_SHADOW_SIDE_PX`).
     """
     misfits = current[1:]
     start = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W).reshape(4, 2)
@@ -564,7 +594,7 @@ def _realign_in_shadow(seen: np.ndarray, fittest: Step, strip: np.ndarray, crop:
             misfits = (cell, fraction)
     rms, seen, step, coef = _shadow_light(crop, n, template, W, keep, data, design, fittest)
     if seen is None:
-        return (W, current[0]) + tuple(misfits)
+        return (W, current[0]) + tuple(misfits) + (None,)
     best = (rms, W, current[0], seen, step, coef)
     n_cells = n + 2 * QUIET_CELLS
     for unshade, rounds in ((False, REALIGN_ROUNDS), (True, UNSHADED_ROUNDS)):
@@ -585,7 +615,7 @@ def _realign_in_shadow(seen: np.ndarray, fittest: Step, strip: np.ndarray, crop:
                 break
             if rms < best[0]:
                 best = (rms, Wk, correlation, seen, step, coef)
-    return (best[1], best[2]) + tuple(misfits)
+    return (best[1], best[2]) + tuple(misfits) + (best[4],)
 
 
 def _completed(quad: np.ndarray, k: int) -> np.ndarray:

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from find_gcp.detect import quad_centre
-from find_gcp.dictionaries import marker_cells
+from find_gcp.dictionaries import marker_cells, spot_like
 from find_gcp.refine import align_marker
 from find_gcp.synthetic.effects import SUN_BURN, Effects
 from find_gcp.synthetic.scene import render_marker_patch
@@ -233,6 +233,42 @@ def test_the_shadow_is_taken_out_of_the_photo_before_the_print_is_aligned_again(
     assert _rms(both) < 0.03 and both.max() < 0.06, both
     assert _rms(refined_only) > 1.5 * _rms(both)
     assert _rms(neither) > 1.25 * _rms(refined_only)
+
+
+def _large_print_sharp_edge(k):
+    from find_gcp.synthetic.effects import Shadow
+
+    # a large print (40-58 px, cells of 6-8 px), the edge of a dark shadow across it 1.5-3 px soft
+    rng = np.random.default_rng(300 + k)
+    side, angle = float(rng.uniform(40, 58)), float(rng.uniform(0, 180))
+    centre = (60.0 + rng.uniform(-0.5, 0.5), 60.0 + rng.uniform(-0.5, 0.5))
+    offset, turn = float(rng.uniform(-0.3, 0.3)) * side, math.radians(angle)
+    shadow = Shadow(col=centre[0] - offset * math.sin(turn), row=centre[1] + offset * math.cos(turn), angle_deg=angle,
+                    darkness=float(rng.uniform(0.45, 0.6)), softness_px=float(rng.uniform(1.5, 3)))
+    grey = k % 2 == 0
+    ids = [i for i in range(32) if not spot_like("DICT_3X3_32", i)]
+    view = render_marker_patch(side, centre, size=(120, 120), marker_id=ids[int(rng.integers(len(ids)))],
+                               dictionary="DICT_3X3_32", rotation_deg=float(rng.uniform(0, 360)),
+                               white=95.0 if grey else 230.0, quiet_zone_cells=2.0 if grey else 1.0,
+                               background="textured", effects=Effects(blur_sigma=0.7, noise_sigma=2.0, shadows=(shadow,)),
+                               seed=k)
+    return cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY), view.markers[0]
+
+
+def test_a_large_print_is_judged_in_the_refined_edge_too():
+    # the coarse steps are a cell soft and most of a cell apart; a sharp edge on a large print
+    # misfits the cells along it in every one of them, so the read is judged in the edge as the
+    # realignment refined it as well (refine.LARGE_SHADOW_SIDE_PX)
+    errors, coarse = _kept_centre_errors(_large_print_sharp_edge, 24), []
+    for k in range(24):
+        img, truth = _large_print_sharp_edge(k)
+        cells = marker_cells("DICT_3X3_32", truth.marker_id)
+        coarse.append(align_marker(img, np.asarray(truth.corners), cells, misfit_bar=0.22,
+                                   refined_edge=False).data_residual)
+    # judged in the coarse steps alone, 7 of the 24 misfit past the drone preset's bar (0.22-0.30,
+    # OpenCV 5.1), and each of them is kept in the refined edge (_kept_centre_errors asserts it)
+    assert sum(c > 0.22 for c in coarse) >= 5, coarse
+    assert _rms(errors) < 0.05 and errors.max() < 0.15, errors  # 0.037 px RMS, at most 0.11
 
 
 def test_the_fit_changes_smoothly_with_the_markers_size():
