@@ -187,7 +187,6 @@ def spot_like(value: Union[str, int], marker_id: int) -> bool:
     return n_labels == 2  # the background and one clump
 
 
-@lru_cache(maxsize=32)
 @lru_cache(maxsize=64)
 def turned_bits(value: Union[str, int], first: Optional[int] = None) -> np.ndarray:
     """Every id's inner bits in its four turns, read-only (ids, 4, k * k) bool: ``[i, t]`` is id
