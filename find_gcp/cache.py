@@ -46,8 +46,9 @@ logger = logging.getLogger(__name__)
 #: a tighter bar and no shadow's edge; 16: reads under 16 px that only a shadow's edge brings
 #: under their bar must clear 0.95 of it; 17: the blurrier search at small squares OpenCV
 #: rejected, where ids are 3 cells apart; 18: prints aligned again with the shadow's edge taken
-#: out of the photo; 19: reads of 16 px and more judged in the refined shadow edge too)
-CACHE_VERSION = 19
+#: out of the photo; 19: reads of 16 px and more judged in the refined shadow edge too;
+#: 20: misread and unread quads read again in a shadow's light)
+CACHE_VERSION = 20
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]

@@ -517,49 +517,91 @@ def cell_levels(gray: np.ndarray, corners: np.ndarray, expected: np.ndarray) -> 
 SHADOW_FRAME_RESIDUAL = 0.25
 
 
-def margin_in_shadow(gray: np.ndarray, corners: np.ndarray, expected: np.ndarray, border_bits: int = 1) -> float:
-    """The decode margin (:func:`cell_levels`) of a print that a shadow's straight soft edge
-    crosses, 0 when no such edge shows on its frame.
-
-    One threshold for the whole print calls a white cell in the shade black. So the light is
-    measured where the colours do not depend on the id: the frame, that is the black border
-    cells and a ring of cells just outside them (quiet zone, white), sampled like the cells.
-    Each of the alignment's shadow steps (``refine.shadow_steps``) is fitted to the frame as
-    a black and a white level in the light and in the shade; the best one counts when it
-    leaves at most :data:`SHADOW_FRAME_RESIDUAL` of the frame's misfit without a step. Each
-    cell's margin is then its distance from the threshold halfway between the black and white
-    levels the step gives at that cell, in units of half their difference.
-    """
-    n = expected.shape[0]
-    square = np.array([[0, 0], [n, 0], [n, n], [0, n]], dtype=np.float32)
-    H = cv2.getPerspectiveTransform(square, np.asarray(corners, dtype=np.float32).reshape(4, 2))
-    ring = np.array([[[-1, -1], [n + 1, -1], [n + 1, n + 1], [-1, n + 1]]], dtype=np.float64)
+@lru_cache(maxsize=16)
+def _frame_fits(n: int, border_bits: int) -> Tuple[np.ndarray, ...]:
+    """What :func:`frame_light` needs for markers ``n`` cells across (border included), sampled
+    with a ring of cells outside them (``n + 2`` across), read-only: the frame cells (the black
+    border and the ring, whose colours do not depend on the id) as a mask, their colours (1 =
+    white), the plain fit's design (one black and one white level) and its least-squares
+    operator, each shadow step's design of [1, white, shade, white x shade] over the frame and
+    its operator, and the steps over all the cells."""
     m = n + 2
-    values = sample_cells(gray, cv2.perspectiveTransform(ring, H)[0], m).ravel()
-    white = np.ones((m, m))
-    white[1:-1, 1:-1] = expected.astype(bool)
     frame = np.ones((m, m), dtype=bool)
     frame[1 + border_bits:m - 1 - border_bits, 1 + border_bits:m - 1 - border_bits] = False
-    white, frame = white.ravel(), frame.ravel()
-    y, e = values[frame], white[frame]
+    colour = np.ones((m, m))
+    colour[1:-1, 1:-1] = 0.0  # the ring is white, the border black (the frame holds no data cell)
+    frame = frame.ravel()
+    e = colour.ravel()[frame]
     plain = np.stack([np.ones_like(e), e], axis=1)
-    level, *_ = np.linalg.lstsq(plain, y, rcond=None)
-    misfit = float(np.sum(np.square(plain @ level - y)))
-    # every step at once: [1, white, shade, white x shade] on the frame cells, one 4x4 system each
+    plain_op = np.linalg.pinv(plain)
     steps = shadow_steps(m, m, float(m))
     shade = steps[:, frame]  # (S, frame cells)
     X = np.stack([np.broadcast_to(plain[:, 0], shade.shape), np.broadcast_to(e, shade.shape), shade, shade * e], axis=-1)
-    coef = np.linalg.solve(np.einsum("ski,skj->sij", X, X) + 1e-9 * np.eye(4), np.einsum("ski,k->si", X, y)[..., None])[..., 0]
-    left = np.sum(np.square(np.einsum("ski,si->sk", X, coef) - y), axis=1)
-    best = int(np.argmin(left))
-    if not left[best] <= SHADOW_FRAME_RESIDUAL * misfit:
-        return 0.0
-    a, b, c, g = coef[best]
+    XtX = np.einsum("ski,skj->sij", X, X) + 1e-9 * np.eye(4)
+    op = np.linalg.solve(XtX, X.transpose(0, 2, 1))  # (S, 4, frame cells)
+    out = (frame, plain, plain_op, X, op, steps)
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
+def frame_values(gray: np.ndarray, quads: Sequence[np.ndarray], n: int) -> np.ndarray:
+    """The cells of markers ``n`` cells across at ``quads`` (outer corners of their black
+    border) with a ring of cells outside them, sampled as :func:`sample_cells`: (len(quads),
+    (n + 2) ** 2), row by row."""
+    square = np.array([[0, 0], [n, 0], [n, n], [0, n]], dtype=np.float32)
+    ring = np.array([[[-1, -1], [n + 1, -1], [n + 1, n + 1], [-1, n + 1]]], dtype=np.float64)
+    rings = [cv2.perspectiveTransform(ring, cv2.getPerspectiveTransform(
+        square, np.asarray(q, dtype=np.float32).reshape(4, 2)))[0] for q in quads]
+    return sample_cells_of(gray, rings, n + 2).reshape(len(quads), -1)
+
+
+def frame_light(values: np.ndarray, n: int, border_bits: int = 1) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The light a shadow's straight soft edge casts across prints, from their frames.
+
+    One threshold for a whole print calls a white cell in the shade black. So the light is
+    measured where the colours do not depend on the id: the frame, that is the black border
+    cells and the ring of cells just outside them (quiet zone, white), ``values`` as
+    :func:`frame_values` samples them (one row per print). Each of the alignment's shadow steps
+    (``refine.shadow_steps``) is fitted to the frame as a black and a white level in the light
+    and in the shade; the best one explains the frame when it leaves at most
+    :data:`SHADOW_FRAME_RESIDUAL` of the frame's misfit without a step, and the two levels it
+    gives are more than 2 grey levels apart in every cell.
+
+    Returns (black level, half the white level's distance from it), both per cell, shaped as
+    ``values``, and whether the edge explains the frame (one flag per print).
+    """
+    frame, plain, plain_op, X, op, steps = _frame_fits(n, border_bits)
+    y = np.asarray(values, dtype=np.float64).reshape(len(values), -1)[:, frame]  # (Q, frame cells)
+    misfit = np.sum(np.square(y - (y @ plain_op.T) @ plain.T), axis=1)
+    coef = np.einsum("sik,qk->qsi", op, y)  # every step at once, (Q, S, 4)
+    left = np.sum(np.square(np.einsum("ski,qsi->qsk", X, coef) - y[:, None, :]), axis=2)
+    best = np.argmin(left, axis=1)
+    rows = np.arange(len(y))
+    a, b, c, g = coef[rows, best].T[..., None]
     step = steps[best]
-    black, white_level = a + c * step, a + b + (c + g) * step
-    half = (white_level - black) / 2
-    if not np.all(half > 1.0):
+    black = a + c * step
+    half = (b + g * step) / 2
+    explained = (left[rows, best] <= SHADOW_FRAME_RESIDUAL * misfit) & np.all(half > 1.0, axis=1)
+    return black, half, explained
+
+
+def margin_in_shadow(gray: np.ndarray, corners: np.ndarray, expected: np.ndarray, border_bits: int = 1) -> float:
+    """The decode margin (:func:`cell_levels`) of a print that a shadow's straight soft edge
+    crosses, 0 when no such edge shows on its frame (:func:`frame_light`). Each cell's margin
+    is its distance from the threshold halfway between the black and white levels the edge
+    gives at that cell, in units of half their difference.
+    """
+    n = expected.shape[0]
+    values = frame_values(gray, [corners], n)
+    black, half, explained = frame_light(values, n, border_bits)
+    if not explained[0]:
         return 0.0
+    m = n + 2
+    white = np.ones((m, m))
+    white[1:-1, 1:-1] = expected.astype(bool)
+    white = white.ravel()
+    values, black, half = values[0], black[0], half[0]
     margins = np.where(white > 0, values - black - half, black + half - values) / half
     inner = np.zeros((m, m), dtype=bool)
     inner[1:-1, 1:-1] = True
@@ -640,12 +682,13 @@ class Detector:
             raise ValueError(f"expected an 8-bit grayscale image, got shape {gray.shape} dtype {gray.dtype}")
         raw_corners, raw_ids, rejected = self.aruco.detectMarkers(gray)
         corner_list, id_list = normalise_output(raw_corners, raw_ids)
-        found = [d for d in (self.measure(gray, quad, marker_id, image) for quad, marker_id in zip(corner_list, id_list))
-                 if d is not None]
+        measured = [(quad, self.measure(gray, quad, marker_id, image)) for quad, marker_id in zip(corner_list, id_list)]
+        found = [d for _, d in measured if d is not None]
         if self.config.second_look:
             from .second_look import look_again
 
-            found += look_again(gray, self, found, _normalise_rejected(rejected), image)
+            dropped = [quad for quad, d in measured if d is None]
+            found += look_again(gray, self, found, _normalise_rejected(rejected), image, dropped)
         detections, problems = resolve_duplicates(found, image)
         height, width = gray.shape
         return ImageResult(path=image, width=width, height=height, detections=detections, problems=problems)

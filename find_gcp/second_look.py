@@ -40,6 +40,14 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
    reads. Where ids are 3 cells apart, so are the small squares OpenCV outlined and nothing read
    (:data:`SQUARE_SEARCH_MAX_PX`), with the blurrier templates alone
    (:func:`find_gcp.search.search_blurred`): a blurred grey print on bright soil shows no paper.
+6. last, every quad that read as no id or as one that did not hold up (OpenCV's own dropped
+   reads, rejected quads, outline quads and failed reads of the steps above) and on which no
+   marker has been found is read again in the light its frame shows (:func:`reads_in_shadow`,
+   ``detect.frame_light``): a shadow's edge across a print puts its cells on both sides of any
+   one threshold, so a white cell in the shade reads black (in the 3x3 set, often as another id)
+   or the bits match none. On the strata bench (OpenCV 5.1) 34 more markers on 3x3 seeds 1-5
+   (800 photos), 35 more on DICT_4X4_100 seeds 1-3, false reads unchanged (5 and 21); about
+   4 % more time on the dense photos (paired runs: 18.3 / 16.5 s against 18.5 / 17.4 s).
 
 A read from the second look counts only when the marker's template then aligns to the photo
 (``find_gcp.refine``, with the stone masked out) with a residual of at most
@@ -57,7 +65,7 @@ import cv2
 import numpy as np
 
 from . import dictionaries
-from .detect import clockwise, mean_side, normalise_output, sample_cells_of
+from .detect import clockwise, frame_light, frame_values, mean_side, normalise_output, sample_cells_of
 from .search import blurred_search_runs, search_blurred, search_outline
 from .types import MarkerDetection
 
@@ -99,6 +107,35 @@ def _codes(dictionary: str) -> Tuple[np.ndarray, np.ndarray]:
     n = bits.shape[0]
     keys = np.stack(np.meshgrid(np.arange(n), np.arange(4), indexing="ij"), axis=-1).reshape(-1, 2)
     return bits.reshape(n * 4, -1), keys
+
+
+def reads_in_shadow(gray: np.ndarray, quads: Sequence[np.ndarray], dictionary: str,
+                    border_bits: int) -> List[Optional[Read]]:
+    """Reads of ``quads`` in the light their frames show (``detect.frame_light``): a shadow's
+    edge across a print puts its cells on both sides of any one threshold, so :func:`read_quads`
+    reads another id there or none. Where a shadow's step explains the frame, each cell is
+    light when it is above the midpoint of the black and white levels that step gives at that
+    cell; the border must be dark (one cell may read light, as in :func:`read_quads`) and the
+    inner bits must equal one id exactly, in one of its four turns. None where no step explains
+    the frame."""
+    reads: List[Optional[Read]] = [None] * len(quads)
+    if not len(quads):
+        return reads
+    q = clockwise(np.asarray(quads, dtype=np.float64).reshape(-1, 4, 2))
+    n = _marker_size(dictionary) + 2 * border_bits
+    values = frame_values(gray, q, n)
+    black, half, explained = frame_light(values, n, border_bits)
+    light = (values > black + half).reshape(len(q), n + 2, n + 2)[:, 1:-1, 1:-1]  # the marker's cells
+    border = np.ones((n, n), dtype=bool)
+    border[border_bits:n - border_bits, border_bits:n - border_bits] = False
+    inner = light[:, border_bits:n - border_bits, border_bits:n - border_bits].reshape(len(q), -1)
+    codes, keys = _codes(dictionary)
+    matches = np.all(codes[None, :, :] == inner[:, None, :], axis=2)
+    ok = explained & (light[:, border].sum(axis=1) <= BORDER_LIGHT) & (matches.sum(axis=1) == 1)
+    for i in np.flatnonzero(ok).tolist():
+        marker_id, turn = (int(v) for v in keys[int(np.argmax(matches[i]))])
+        reads[i] = (np.roll(q[i], -turn, axis=0), marker_id)
+    return reads
 
 
 @lru_cache(maxsize=64)
@@ -583,8 +620,10 @@ def paper_quads(gray: np.ndarray, regions: Sequence[Box],
 
 
 def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDetection],
-               rejected: Sequence[np.ndarray], image: str = "") -> List[MarkerDetection]:
-    """Markers the first pass missed, measured; see the module text.
+               rejected: Sequence[np.ndarray], image: str = "",
+               dropped: Sequence[np.ndarray] = ()) -> List[MarkerDetection]:
+    """Markers the first pass missed, measured; see the module text. ``dropped``: the quads of
+    reads the first pass measured and dropped (read in a shadow's light, step 6).
 
     A read here counts only when its template aligns (``Detector.measure`` with
     ``require_fit``) with a residual of at most :data:`MAX_FIT_RESIDUAL`: these are quads
@@ -593,6 +632,8 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
     known = _Known([np.asarray(d.corners, dtype=np.float64) for d in found])
     new: List[MarkerDetection] = []
     failed: List[Tuple[int, np.ndarray]] = []  # (id, quad) of reads that did not align
+    # quads read as a wrong id or as none: read again in a shadow's light, last
+    misread: List[np.ndarray] = [np.asarray(q, dtype=np.float64) for q in dropped]
     dictionary, border_bits = detector.config.dictionary, detector.border_bits
 
     def accept(quad: np.ndarray, marker_id: int) -> bool:
@@ -601,6 +642,7 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
         d = detector.measure(gray, quad, marker_id, image, require_fit=MAX_FIT_RESIDUAL)
         if d is None:
             failed.append((marker_id, np.asarray(quad, dtype=np.float64)))
+            misread.append(failed[-1][1])
             return False
         return keep(d)
 
@@ -619,8 +661,10 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
     for quad, read in zip(quads, read_quads(gray, quads, dictionary, border_bits)):
         if read is not None and not known.near(quad):
             accept(*read)
-        elif read is None and mean_side(quad) < square_max:
-            unread.append(quad)
+        elif read is None:
+            misread.append(quad)
+            if mean_side(quad) < square_max:
+                unread.append(quad)
     if min(gray.shape) < BLOB_MIN_PX:  # no marker fits (and a 1-pixel photo has no half)
         return new
     half = _half(gray)
@@ -632,6 +676,7 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
         outline_reads = [next(reads) for _ in qs]
         if known.near(outline):
             continue
+        misread.extend(q for q, read in zip(qs, outline_reads) if read is None)
         for read in outline_reads:
             if read is not None and accept(*read):
                 break
@@ -658,6 +703,12 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
             d = search_blurred(gray, quad, detector, image)
             if d is not None:
                 keep(d)
+    # what a shadow's edge misread or left unread (reads_in_shadow): reads, outlines and squares
+    # that failed above, and the first pass's dropped reads
+    misread = [q for q in misread if mean_side(q) >= MIN_SIDE_PX and not known.near(q)]
+    for quad, read in zip(misread, reads_in_shadow(gray, misread, dictionary, border_bits)):
+        if read is not None and not known.near(quad):
+            accept(*read)
     if new:
         logger.debug("%s: second look found %d more markers", image or "image", len(new))
     return new

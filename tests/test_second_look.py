@@ -10,8 +10,8 @@ import pytest
 from find_gcp.detect import Detector, build_config
 from find_gcp.images import read_gray
 from find_gcp import detect, refine, second_look
-from find_gcp.second_look import _tried, read_quad
-from find_gcp.synthetic.effects import Effects
+from find_gcp.second_look import _tried, read_quad, read_quads, reads_in_shadow
+from find_gcp.synthetic.effects import Effects, Shadow
 from find_gcp.synthetic.scene import render_marker_patch
 
 SAMPLES = Path(__file__).resolve().parent.parent / "samples"
@@ -333,6 +333,58 @@ def test_small_spot_like_reads_get_a_tighter_bar_and_no_shadow_so_light_spots_re
     found_before, false_before = reads()
     assert false <= 2 and false_before >= false + 4, (false, false_before)  # 7 -> 1 on OpenCV 5.1, 6 -> 1 on 4.8
     assert found >= found_before - 1, (found, found_before)
+
+
+def _print_across_a_shadows_edge(k, shadow=True):
+    """A grey 3x3 print of 18-30 px, a dark shadow's edge 2-3 px soft across it within a quarter
+    of its side from the centre (or, ``shadow=False``, the same print in full light)."""
+    rng = np.random.default_rng(500 + k)
+    side, angle = float(rng.uniform(18, 30)), float(rng.uniform(0, 180))
+    centre = (60.0 + rng.uniform(-0.5, 0.5), 60.0 + rng.uniform(-0.5, 0.5))
+    offset, turn = float(rng.uniform(-0.25, 0.25)) * side, np.radians(angle)
+    edge = Shadow(col=centre[0] - offset * np.sin(turn), row=centre[1] + offset * np.cos(turn), angle_deg=angle,
+                  darkness=float(rng.uniform(0.5, 0.6)), softness_px=float(rng.uniform(2, 3)))
+    view = render_marker_patch(side, centre, size=(120, 120), marker_id=int(rng.integers(32)), dictionary="DICT_3X3_32",
+                               rotation_deg=float(rng.uniform(0, 360)), white=95.0, quiet_zone_cells=2.0,
+                               background="textured", seed=k,
+                               effects=Effects(blur_sigma=0.7, noise_sigma=2.0, jpeg_quality=90,
+                                               shadows=(edge,) if shadow else ()))
+    return cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY), view.markers[0]
+
+
+def test_a_print_across_a_shadows_edge_is_read_in_the_light_its_frame_shows():
+    misread = 0
+    for k in range(24):
+        gray, truth = _print_across_a_shadows_edge(k)
+        quad = np.asarray(truth.corners, dtype=np.float64)
+        plain = read_quads(gray, [quad], "DICT_3X3_32", 1)[0]
+        misread += plain is None or plain[1] != truth.marker_id
+        read = reads_in_shadow(gray, [quad], "DICT_3X3_32", 1)[0]
+        assert read is not None and read[1] == truth.marker_id, (k, truth.marker_id, read)
+        np.testing.assert_allclose(read[0], quad)  # the marker's own corner order
+        # in full light no step explains the frame: nothing is read in a shadow that is not there
+        unshaded, _ = _print_across_a_shadows_edge(k, shadow=False)
+        assert reads_in_shadow(unshaded, [quad], "DICT_3X3_32", 1)[0] is None
+    # one threshold reads another id (3) or none (7) at 10 of the 24 (OpenCV 5.1 and 4.8)
+    assert misread >= 6, misread
+
+
+def test_markers_misread_across_a_shadows_edge_are_found(monkeypatch):
+    drone = Detector(build_config(dictionary=99))
+
+    def found():
+        right = 0
+        for k in range(24):
+            gray, truth = _print_across_a_shadows_edge(k)
+            for d in drone.detect(gray).detections:
+                assert d.marker_id == truth.marker_id  # no wrong id
+                right += np.hypot(d.col - truth.centre[0], d.row - truth.centre[1]) < 0.3
+        return right
+
+    with_shadow_reads = found()
+    monkeypatch.setattr(second_look, "reads_in_shadow", lambda gray, quads, *rest: [None] * len(quads))
+    # 17 against 11 (OpenCV 5.1 and 4.8); the rest read right but misfit their bars
+    assert with_shadow_reads >= found() + 4
 
 
 def test_a_failed_read_is_not_aligned_again_from_nearly_the_same_quad():
