@@ -1,7 +1,5 @@
 """Template alignment (find_gcp.refine) against the generator's exact truth."""
 
-import math
-
 import cv2
 import numpy as np
 import pytest
@@ -11,6 +9,8 @@ from find_gcp.dictionaries import marker_cells, spot_like
 from find_gcp.refine import align_marker
 from find_gcp.synthetic.effects import SUN_BURN, Effects
 from find_gcp.synthetic.scene import render_marker_patch
+
+from edge_prints import print_across_an_edge
 
 
 def patch(side, centre, marker_id, *, white=235.0, quiet=1.0, burn=0.0, blur=0.7, rotation=21.0, tilt=(0.06, -0.04),
@@ -200,21 +200,9 @@ def test_a_sharp_shadow_edge_is_refined_before_the_print_is_aligned_in_it(monkey
 
 
 def _edge_through_print(k):
-    from find_gcp.synthetic.effects import Shadow
-
     # a half-plane's soft edge anywhere within 0.3 of the side from the centre, as on the strata bench
-    rng = np.random.default_rng(100 + k)
-    side, angle = float(rng.uniform(20, 45)), float(rng.uniform(0, 180))
-    centre = (60.0 + rng.uniform(-0.5, 0.5), 60.0 + rng.uniform(-0.5, 0.5))
-    offset, turn = float(rng.uniform(-0.3, 0.3)) * side, math.radians(angle)
-    shadow = Shadow(col=centre[0] - offset * math.sin(turn), row=centre[1] + offset * math.cos(turn), angle_deg=angle,
-                    darkness=float(rng.uniform(0.35, 0.55)), softness_px=float(rng.uniform(2, 6)))
-    grey = k % 2 == 1
-    view = render_marker_patch(side, centre, size=(120, 120), marker_id=int(rng.integers(32)), dictionary="DICT_3X3_32",
-                               rotation_deg=float(rng.uniform(0, 360)), white=95.0 if grey else 230.0,
-                               quiet_zone_cells=2.0 if grey else 1.0, background="textured",
-                               effects=Effects(blur_sigma=0.7, noise_sigma=2.0, shadows=(shadow,)), seed=k)
-    return cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY), view.markers[0]
+    return print_across_an_edge(100 + k, k, side=(20, 45), offset=0.3, darkness=(0.35, 0.55), softness=(2, 6),
+                                grey=k % 2 == 1)
 
 
 def test_the_shadow_is_taken_out_of_the_photo_before_the_print_is_aligned_again(monkeypatch):
@@ -236,23 +224,9 @@ def test_the_shadow_is_taken_out_of_the_photo_before_the_print_is_aligned_again(
 
 
 def _large_print_sharp_edge(k):
-    from find_gcp.synthetic.effects import Shadow
-
     # a large print (40-58 px, cells of 6-8 px), the edge of a dark shadow across it 1.5-3 px soft
-    rng = np.random.default_rng(300 + k)
-    side, angle = float(rng.uniform(40, 58)), float(rng.uniform(0, 180))
-    centre = (60.0 + rng.uniform(-0.5, 0.5), 60.0 + rng.uniform(-0.5, 0.5))
-    offset, turn = float(rng.uniform(-0.3, 0.3)) * side, math.radians(angle)
-    shadow = Shadow(col=centre[0] - offset * math.sin(turn), row=centre[1] + offset * math.cos(turn), angle_deg=angle,
-                    darkness=float(rng.uniform(0.45, 0.6)), softness_px=float(rng.uniform(1.5, 3)))
-    grey = k % 2 == 0
-    ids = [i for i in range(32) if not spot_like("DICT_3X3_32", i)]
-    view = render_marker_patch(side, centre, size=(120, 120), marker_id=ids[int(rng.integers(len(ids)))],
-                               dictionary="DICT_3X3_32", rotation_deg=float(rng.uniform(0, 360)),
-                               white=95.0 if grey else 230.0, quiet_zone_cells=2.0 if grey else 1.0,
-                               background="textured", effects=Effects(blur_sigma=0.7, noise_sigma=2.0, shadows=(shadow,)),
-                               seed=k)
-    return cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY), view.markers[0]
+    return print_across_an_edge(300 + k, k, side=(40, 58), offset=0.3, darkness=(0.45, 0.6), softness=(1.5, 3),
+                                grey=k % 2 == 0, ids=[i for i in range(32) if not spot_like("DICT_3X3_32", i)])
 
 
 def test_a_large_print_is_judged_in_the_refined_edge_too():

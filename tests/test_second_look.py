@@ -11,8 +11,10 @@ from find_gcp.detect import Detector, build_config
 from find_gcp.images import read_gray
 from find_gcp import detect, refine, second_look
 from find_gcp.second_look import _tried, read_quad, read_quads, reads_in_shadow
-from find_gcp.synthetic.effects import Effects, Shadow
+from find_gcp.synthetic.effects import Effects
 from find_gcp.synthetic.scene import render_marker_patch
+
+from edge_prints import print_across_an_edge
 
 SAMPLES = Path(__file__).resolve().parent.parent / "samples"
 
@@ -336,20 +338,10 @@ def test_small_spot_like_reads_get_a_tighter_bar_and_no_shadow_so_light_spots_re
 
 
 def _print_across_a_shadows_edge(k, shadow=True):
-    """A grey 3x3 print of 18-30 px, a dark shadow's edge 2-3 px soft across it within a quarter
-    of its side from the centre (or, ``shadow=False``, the same print in full light)."""
-    rng = np.random.default_rng(500 + k)
-    side, angle = float(rng.uniform(18, 30)), float(rng.uniform(0, 180))
-    centre = (60.0 + rng.uniform(-0.5, 0.5), 60.0 + rng.uniform(-0.5, 0.5))
-    offset, turn = float(rng.uniform(-0.25, 0.25)) * side, np.radians(angle)
-    edge = Shadow(col=centre[0] - offset * np.sin(turn), row=centre[1] + offset * np.cos(turn), angle_deg=angle,
-                  darkness=float(rng.uniform(0.5, 0.6)), softness_px=float(rng.uniform(2, 3)))
-    view = render_marker_patch(side, centre, size=(120, 120), marker_id=int(rng.integers(32)), dictionary="DICT_3X3_32",
-                               rotation_deg=float(rng.uniform(0, 360)), white=95.0, quiet_zone_cells=2.0,
-                               background="textured", seed=k,
-                               effects=Effects(blur_sigma=0.7, noise_sigma=2.0, jpeg_quality=90,
-                                               shadows=(edge,) if shadow else ()))
-    return cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY), view.markers[0]
+    """A grey print of 18-30 px, a dark shadow's edge 2-3 px soft across it within a quarter of
+    its side from the centre (or, ``shadow=False``, the same print in full light)."""
+    return print_across_an_edge(500 + k, k, side=(18, 30), offset=0.25, darkness=(0.5, 0.6), softness=(2, 3),
+                                grey=True, shadow=shadow, jpeg_quality=90)
 
 
 def test_a_print_across_a_shadows_edge_is_read_in_the_light_its_frame_shows():
