@@ -705,8 +705,8 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
                 keep(d)
     # what a shadow's edge misread or left unread (reads_in_shadow): reads, outlines and squares
     # that failed above, and the first pass's dropped reads
-    misread = [q for q in misread if mean_side(q) >= MIN_SIDE_PX and not known.near(q)]
-    for quad, read in zip(misread, reads_in_shadow(gray, misread, dictionary, border_bits)):
+    again = [q for q in misread if mean_side(q) >= MIN_SIDE_PX and not known.near(q)]
+    for quad, read in zip(again, reads_in_shadow(gray, again, dictionary, border_bits)):
         if read is not None and not known.near(quad):
             accept(*read)
     if new:
