@@ -118,24 +118,14 @@ def reads_in_shadow(gray: np.ndarray, quads: Sequence[np.ndarray], dictionary: s
     cell; the border must be dark (one cell may read light, as in :func:`read_quads`) and the
     inner bits must equal one id exactly, in one of its four turns. None where no step explains
     the frame."""
-    reads: List[Optional[Read]] = [None] * len(quads)
     if not len(quads):
-        return reads
+        return []
     q = clockwise(np.asarray(quads, dtype=np.float64).reshape(-1, 4, 2))
     n = _marker_size(dictionary) + 2 * border_bits
     values = frame_values(gray, q, n)
     black, half, explained = frame_light(values, n, border_bits)
     light = (values > black + half).reshape(len(q), n + 2, n + 2)[:, 1:-1, 1:-1]  # the marker's cells
-    border = np.ones((n, n), dtype=bool)
-    border[border_bits:n - border_bits, border_bits:n - border_bits] = False
-    inner = light[:, border_bits:n - border_bits, border_bits:n - border_bits].reshape(len(q), -1)
-    codes, keys = _codes(dictionary)
-    matches = np.all(codes[None, :, :] == inner[:, None, :], axis=2)
-    ok = explained & (light[:, border].sum(axis=1) <= BORDER_LIGHT) & (matches.sum(axis=1) == 1)
-    for i in np.flatnonzero(ok).tolist():
-        marker_id, turn = (int(v) for v in keys[int(np.argmax(matches[i]))])
-        reads[i] = (np.roll(q[i], -turn, axis=0), marker_id)
-    return reads
+    return _decoded(light, q, dictionary, border_bits, explained)[0]
 
 
 @lru_cache(maxsize=64)
@@ -221,12 +211,24 @@ def _read_cells(gray: np.ndarray, quads: np.ndarray, dictionary: str, n: int,
     threshold = (ordered[rows, split] + ordered[rows, split + 1]) / 2
     margin = gap / 2 / np.maximum(ordered[:, -1] - ordered[:, 0], 1e-9)
     light = (values > threshold[:, None]).reshape(m, n, n)
+    readable = gap >= MIN_GAP
+    reads, border_light = _decoded(light, quads, dictionary, border_bits, readable)
+    border_cells = n * n - (n - 2 * border_bits) ** 2
+    ring_light = readable & (border_light > BORDER_LIGHT) & (border_light > 0.5 * border_cells)
+    margin = np.where(readable, margin, 0.0)
+    return reads, ring_light, margin
+
+
+def _decoded(light: np.ndarray, quads: np.ndarray, dictionary: str, border_bits: int,
+             readable: np.ndarray) -> Tuple[List[Optional[Read]], np.ndarray]:
+    """The reads of ``quads`` (m, 4, 2, clockwise) whose cells read ``light`` (m, n, n bool, the
+    border included): where ``readable``, the border dark (at most :data:`BORDER_LIGHT` of its
+    cells light: glare) and the inner bits one id exactly, in one of its four turns; and how many
+    border cells read light, per quad."""
+    m, n = light.shape[0], light.shape[1]
     border = np.ones((n, n), dtype=bool)
     border[border_bits:n - border_bits, border_bits:n - border_bits] = False
     border_light = light[:, border].sum(axis=1)
-    readable = gap >= MIN_GAP
-    ring_light = readable & (border_light > BORDER_LIGHT) & (light[:, border].mean(axis=1) > 0.5)
-    margin = np.where(readable, margin, 0.0)
     inner = light[:, border_bits:n - border_bits, border_bits:n - border_bits].reshape(m, -1)
     codes, keys = _codes(dictionary)
     matches = np.all(codes[None, :, :] == inner[:, None, :], axis=2)  # (m, ids * 4)
@@ -235,7 +237,7 @@ def _read_cells(gray: np.ndarray, quads: np.ndarray, dictionary: str, n: int,
         marker_id, turn = (int(v) for v in keys[int(np.argmax(matches[i]))])
         # values sampled from corners q are the marker turned by -turn, so its top-left is q[turn]
         reads[i] = (np.roll(quads[i], -turn, axis=0), marker_id)
-    return reads, ring_light, margin
+    return reads, border_light
 
 
 class _Known:
