@@ -47,8 +47,9 @@ logger = logging.getLogger(__name__)
 #: under their bar must clear 0.95 of it; 17: the blurrier search at small squares OpenCV
 #: rejected, where ids are 3 cells apart; 18: prints aligned again with the shadow's edge taken
 #: out of the photo; 19: reads of 16 px and more judged in the refined shadow edge too;
-#: 20: misread and unread quads read again in a shadow's light)
-CACHE_VERSION = 20
+#: 20: misread and unread quads read again in a shadow's light; 21: the blurrier search at the
+#: likeliest square of a blob none of whose quads reads, where ids are 3 cells apart)
+CACHE_VERSION = 21
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]

@@ -21,7 +21,8 @@ any other id's does. So the paper outlines of prints that no marker explains are
    the searched ids are :data:`BLURRED_MIN_DISTANCE` cells apart or more (DICT_4X4_100 and other
    sets that correct a cell, not the 3x3 set) and the square is not small
    (:data:`BLURRED_MIN_SIDE_PX`). :func:`search_blurred` runs it alone, at the black squares
-   OpenCV outlined and no threshold read (:mod:`find_gcp.second_look`).
+   OpenCV outlined and no threshold read, and at the likeliest of a blob's unread quads
+   (:func:`likeliest_square`; :mod:`find_gcp.second_look`).
 
 The read is then measured like any second-look read (``Detector.measure`` with the template
 fit required, and the template blurred as the search found it) except for the decode margin,
@@ -33,7 +34,7 @@ from __future__ import annotations
 import logging
 import math
 from functools import lru_cache
-from typing import TYPE_CHECKING, Optional, Tuple
+from typing import TYPE_CHECKING, Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
@@ -201,6 +202,23 @@ def search_blurred(gray: np.ndarray, square: np.ndarray, detector: "Detector",
         return None
     ratio = detector.config.template_search_ratio * BLURRED_RATIO_SHARE
     return _search(gray, square, detector, image, BLURRED_PX, ratio, aligned_runner_up=True)
+
+
+def likeliest_square(gray: np.ndarray, squares: Sequence[np.ndarray], detector: "Detector") -> Optional[np.ndarray]:
+    """Of ``squares`` (black squares, 4 corners each, any order round), the one that some id's
+    blurrier template fits best (:func:`joint_fit` with :data:`BLURRED_PX`), None of none: the
+    quads of one blob's outline are mostly one square, a corner or a stone apart, and the search
+    at any of them costs what a few alignments do, the joint fit a fraction of one."""
+    if len(squares) < 2:
+        return squares[0] if squares else None
+    dictionary, border_bits = detector.config.dictionary, detector.border_bits
+
+    def best_fit(square: np.ndarray) -> float:
+        fits = joint_fit(gray, clockwise(np.asarray(square, dtype=np.float64).reshape(4, 2)), dictionary,
+                         border_bits, BLURRED_PX)
+        return float(np.min(fits)) if fits is not None else math.inf
+
+    return min(squares, key=best_fit)
 
 
 def blurred_search_runs(detector: "Detector") -> bool:

@@ -40,6 +40,8 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
    reads. Where ids are 3 cells apart, so are the small squares OpenCV outlined and nothing read
    (:data:`SQUARE_SEARCH_MAX_PX`), with the blurrier templates alone
    (:func:`find_gcp.search.search_blurred`): a blurred grey print on bright soil shows no paper.
+   So is the likeliest small square of a blob of step 2 none of whose quads reads
+   (:data:`BLOB_SQUARES`): OpenCV outlines few blurred prints with a stone on the quiet zone.
 6. last, every quad that read as no id or as one that did not hold up (OpenCV's own dropped
    reads, rejected quads, outline quads and failed reads of the steps above) and on which no
    marker has been found is read again in the light its frame shows (:func:`reads_in_shadow`,
@@ -66,7 +68,7 @@ import numpy as np
 
 from . import dictionaries
 from .detect import clockwise, frame_light, frame_values, mean_side, normalise_output, sample_cells_of
-from .search import blurred_search_runs, search_blurred, search_outline
+from .search import blurred_search_runs, likeliest_square, search_blurred, search_outline
 from .types import MarkerDetection
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -95,6 +97,15 @@ MAX_FIT_RESIDUAL = 0.15
 SQUARE_SEARCH_MAX_PX = 16.0
 #: candidate quads tried per blob
 MAX_QUADS_PER_BLOB = 6
+#: ... and of a blob none of whose quads reads, the first this many under SQUARE_SEARCH_MAX_PX
+#: are the black square's candidates for the blurrier search; the one some id fits best is
+#: searched (``search.likeliest_square``). A blurred 12-16 px 4x4 print that OpenCV does not
+#: outline is often a blob with a light hole: of the 74 such prints seed 1 of the strata bench
+#: (DICT_4X4_100) missed, 45 are found by the search at their true squares, 28 of them with
+#: no square of OpenCV's near, 13 of those with a blob. On seeds 1-3 (OpenCV 5.1): 29 more
+#: markers with the first quad alone, 44 with the likeliest of 3, 49 searching all 3 (for
+#: 14-20 %, 14-20 % and 27 % more time on the dense 4x4 photos), false reads 21 = 21 each
+BLOB_SQUARES = 3
 #: a read whose every corner lies within this fraction of its side of a failed read's corners,
 #: with the same id, is the same failure and is not aligned again
 SAME_QUAD = 0.1
@@ -658,7 +669,7 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
     # Quads are read all at once (one remap); a read is then skipped if a marker accepted before
     # it in the loop lies there.
     quads = [q for q in rejected if mean_side(q) >= MIN_SIDE_PX and not known.near(q)]
-    unread = []  # small black squares OpenCV outlined that no threshold reads: searched last
+    unread = []  # small black squares OpenCV or the blob pass outlined that no threshold reads: searched last
     square_max = SQUARE_SEARCH_MAX_PX if blurred_search_runs(detector) else 0.0
     for quad, read in zip(quads, read_quads(gray, quads, dictionary, border_bits)):
         if read is not None and not known.near(quad):
@@ -679,6 +690,10 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
         if known.near(outline):
             continue
         misread.extend(q for q, read in zip(qs, outline_reads) if read is None)
+        if not any(read is not None for read in outline_reads):  # searched last, as OpenCV's unread squares
+            square = likeliest_square(gray, [q for q in qs[:BLOB_SQUARES] if mean_side(q) < square_max], detector)
+            if square is not None:
+                unread.append(square)
         for read in outline_reads:
             if read is not None and accept(*read):
                 break

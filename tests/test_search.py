@@ -134,6 +134,34 @@ def test_small_blurred_grey_4x4_prints_are_found_from_the_square_opencv_outlined
     assert added >= 12, added  # of 72 markers: 36 -> 56 on OpenCV 5.1, 39 -> 56 on 4.8
 
 
+def test_small_blurred_4x4_prints_with_a_stone_on_them_are_found_from_their_blob(monkeypatch):
+    # the same prints with a stone touching each black border: OpenCV outlines few of their
+    # squares, the blob pass (a dark blob with a light hole) outlines more, and the likeliest of a
+    # blob's unread quads is searched like OpenCV's squares (second_look.BLOB_SQUARES)
+    from find_gcp import second_look
+
+    scenes = [_scene(seed, n_markers=6, side_px=(12, 16), blur_sigma=1.2, lookalikes=10, stones=True,
+                     dictionary="DICT_4X4_100", foreign=("DICT_5X5_50",)) for seed in range(12)]
+    drone = Detector(build_config(dictionary="DICT_4X4_100"))
+    with_blobs = [drone.detect(gray).detections for gray, _ in scenes]
+    monkeypatch.setattr(second_look, "BLOB_SQUARES", 0)
+    without = [drone.detect(gray).detections for gray, _ in scenes]
+    added = _added_reads(scenes, with_blobs, without, "the search at a blob's square")
+    assert added >= 15, added  # of 72 markers: 27 -> 50 on OpenCV 5.1, 27 -> 48 on 4.8
+
+
+def test_the_likeliest_square_is_the_one_an_id_fits_best(blurred_4x4):
+    gray, view = blurred_4x4[0]
+    drone = Detector(build_config(dictionary="DICT_4X4_100"))
+    m = view.visible_markers()[0]
+    true = np.asarray(m.corners, dtype=np.float64)
+    off = true + 0.4 * (true[1] - true[0])  # a cell and more along one side
+    assert search.likeliest_square(gray, [off, true], drone) is true
+    assert search.likeliest_square(gray, [true[::-1], off], drone) is not off  # either way round
+    assert search.likeliest_square(gray, [off], drone) is off  # one: nothing to fit
+    assert search.likeliest_square(gray, [], drone) is None
+
+
 def test_the_blurrier_search_runs_only_where_ids_are_cells_apart_and_squares_not_small(monkeypatch):
     blurs = []
     real = search._search
