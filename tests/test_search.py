@@ -109,12 +109,19 @@ def blurred_4x4():
                    dictionary="DICT_4X4_100", foreign=("DICT_5X5_50",)) for seed in range(12)]
 
 
-def test_blurred_4x4_prints_are_found_by_the_blurrier_second_search(blurred_4x4, monkeypatch):
+def _added_by(scenes, monkeypatch, module, name, off, what):
+    """:func:`_added_reads` of the drone preset (DICT_4X4_100) over ``scenes`` against the same
+    with ``module.name`` set to ``off``, which switches one step off."""
     drone = Detector(build_config(dictionary="DICT_4X4_100"))
-    with_second = [drone.detect(gray).detections for gray, _ in blurred_4x4]
-    monkeypatch.setattr(search, "BLURRED_MIN_DISTANCE", 99)  # no dictionary qualifies: one search
-    one_search = [drone.detect(gray).detections for gray, _ in blurred_4x4]
-    added = _added_reads(blurred_4x4, with_second, one_search, "the blurrier search")
+    with_it = [drone.detect(gray).detections for gray, _ in scenes]
+    monkeypatch.setattr(module, name, off)
+    without = [drone.detect(gray).detections for gray, _ in scenes]
+    return _added_reads(scenes, with_it, without, what)
+
+
+def test_blurred_4x4_prints_are_found_by_the_blurrier_second_search(blurred_4x4, monkeypatch):
+    # no dictionary qualifies for the blurrier search: one search
+    added = _added_by(blurred_4x4, monkeypatch, search, "BLURRED_MIN_DISTANCE", 99, "the blurrier search")
     assert added >= 5, added  # 9 of the 72 markers when this was written
 
 
@@ -126,11 +133,7 @@ def test_small_blurred_grey_4x4_prints_are_found_from_the_square_opencv_outlined
 
     scenes = [_scene(seed, n_markers=6, side_px=(12, 16), blur_sigma=1.2, lookalikes=10, dictionary="DICT_4X4_100",
                      foreign=("DICT_5X5_50",)) for seed in range(12)]
-    drone = Detector(build_config(dictionary="DICT_4X4_100"))
-    with_squares = [drone.detect(gray).detections for gray, _ in scenes]
-    monkeypatch.setattr(second_look, "SQUARE_SEARCH_MAX_PX", 0.0)
-    without = [drone.detect(gray).detections for gray, _ in scenes]
-    added = _added_reads(scenes, with_squares, without, "the search at OpenCV's squares")
+    added = _added_by(scenes, monkeypatch, second_look, "SQUARE_SEARCH_MAX_PX", 0.0, "the search at OpenCV's squares")
     assert added >= 12, added  # of 72 markers: 36 -> 56 on OpenCV 5.1, 39 -> 56 on 4.8
 
 
@@ -142,11 +145,7 @@ def test_small_blurred_4x4_prints_with_a_stone_on_them_are_found_from_their_blob
 
     scenes = [_scene(seed, n_markers=6, side_px=(12, 16), blur_sigma=1.2, lookalikes=10, stones=True,
                      dictionary="DICT_4X4_100", foreign=("DICT_5X5_50",)) for seed in range(12)]
-    drone = Detector(build_config(dictionary="DICT_4X4_100"))
-    with_blobs = [drone.detect(gray).detections for gray, _ in scenes]
-    monkeypatch.setattr(second_look, "BLOB_SQUARES", 0)
-    without = [drone.detect(gray).detections for gray, _ in scenes]
-    added = _added_reads(scenes, with_blobs, without, "the search at a blob's square")
+    added = _added_by(scenes, monkeypatch, second_look, "BLOB_SQUARES", 0, "the search at a blob's square")
     assert added >= 15, added  # of 72 markers: 27 -> 50 on OpenCV 5.1, 27 -> 48 on 4.8
 
 
