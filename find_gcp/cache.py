@@ -48,8 +48,10 @@ logger = logging.getLogger(__name__)
 #: rejected, where ids are 3 cells apart; 18: prints aligned again with the shadow's edge taken
 #: out of the photo; 19: reads of 16 px and more judged in the refined shadow edge too;
 #: 20: misread and unread quads read again in a shadow's light; 21: the blurrier search at the
-#: likeliest square of a blob none of whose quads reads, where ids are 3 cells apart)
-CACHE_VERSION = 21
+#: likeliest square of a blob none of whose quads reads, where ids are 3 cells apart; 22: the
+#: realignment in a shadow starts from the quad the first alignment started from when its
+#: shadow fits that better)
+CACHE_VERSION = 22
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]

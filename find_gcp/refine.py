@@ -26,14 +26,16 @@ twice with the plain template, to the photo with the shadow taken out, since a s
 the template moves with it while the photo's stays put. Reads are judged in the coarse steps,
 which are a cell soft; a print of 16 px or more still over its bar (not of a spot-like id) is
 judged once more in the refined edge, since a shadow's edge is a few pixels soft, a fraction of
-such a print's cell. The edge is tried on reads over their
-bars and on clean reads whose whole fit misfits by more than :data:`SHADOW_TRY_RESIDUAL`. On
-the strata bench (seeds 1 and 2, OpenCV 5.1) the centre error of such prints is 0.142 px RMS,
-median 0.049 (0.163 and 0.074 aligned in the template's shadow alone; on seed 1, 0.19 aligned
-once in the coarse step); what is left is still the largest centre error there is
-(``bench/detect_strata.py`` prints that stratum apart): a band of shade with two edges, a stone
-on the quiet zone as well, a burnt grey print in the shade, or a grey print fading into grey
-soil there.
+such a print's cell. The edge is tried on reads over their bars and on clean reads whose whole
+fit misfits by more than :data:`SHADOW_TRY_RESIDUAL`. The plain template can slide a print's
+side along an edge that runs beside it, so the rounds in the shadow start from OpenCV's corners
+instead when the shadow fits the print better there. On the strata bench (seeds 1-4, OpenCV
+5.1) the centre error of such prints is 0.126 px RMS, median 0.048 (seeds 1 and 2: 0.142 before
+the rounds could start from OpenCV's corners, 0.163 aligned in the template's shadow alone; on
+seed 1, 0.19 aligned once in the coarse step); what is left is still the largest centre error
+there is (``bench/detect_strata.py`` prints that stratum apart): a band of shade with two
+edges, a stone on the quiet zone as well, a burnt grey print in the shade, or a grey print
+fading into grey soil there.
 
 A stone lying on the quiet zone is not in the template and would pull the fit towards itself.
 After the first alignment the pixels of the quiet-zone strip that disagree with the template by
@@ -391,7 +393,7 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
                                   LARGE_REALIGN_REACH if refine_edge else REALIGN_REACH):
                         W, correlation, data_fraction, fraction, edge = _realign_in_shadow(
                             seen, fittest, strip, crop, src, W, keep, cell_px, n, template, data, design,
-                            (correlation, data_fraction, fraction))
+                            (correlation, data_fraction, fraction), opened=start)
                         if misfit_bar is not None and data_fraction > misfit_bar and edge is not None and refine_edge:
                             fine_cell, fine_fraction = _shadow_explained(crop, n, template, W, keep, data, design,
                                                                          _steps_finer(edge, STEP_REFINEMENTS))[:2]
@@ -562,13 +564,15 @@ def _unshaded(crop: np.ndarray, W: np.ndarray, coef: np.ndarray, step: Step, sha
 def _realign_in_shadow(seen: np.ndarray, fittest: Step, strip: np.ndarray, crop: np.ndarray, src: np.ndarray,
                        W: np.ndarray, keep: Optional[np.ndarray], cell_px: float, n: int, template: np.ndarray,
                        data: np.ndarray, design: Tuple[np.ndarray, np.ndarray],
-                       current: Tuple[float, float, float]) -> Tuple[np.ndarray, float, float, float, Optional[Step]]:
+                       current: Tuple[float, float, float], opened: Optional[np.ndarray] = None,
+                       ) -> Tuple[np.ndarray, float, float, float, Optional[Step]]:
     """Align again in the fitted shadow: ECC corrects light for the print as a whole, so a
     shadow's edge across it pulls the plain template's alignment towards the edge. ``seen`` is
     the print in the coarse step that left the smallest worst cell, ``fittest`` the coarse step
     that fits the whole print best, ``current`` the first alignment's (correlation, worst data
     cell's misfit, RMS misfit); returns (warp, correlation, worst data cell's misfit, RMS
-    misfit, the refined edge at that warp, None when no edge was refined).
+    misfit, the refined edge at that warp, None when no edge was refined). ``opened``: the quad
+    (crop pixels) the first alignment started from.
 
     What the bars judge is measured as it always was: aligned in ``seen``, the read takes that
     alignment's misfits when its worst cell fits at least as well (within 2 %). Where the print
@@ -579,8 +583,19 @@ def _realign_in_shadow(seen: np.ndarray, fittest: Step, strip: np.ndarray, crop:
     template moves with it while the photo's stays put. After each round the edge is carried
     over to the new alignment (:func:`_step_moved`) and refined there among the finest steps
     alone. The alignment whose refined shadow fits the whole print best is kept, the first one
-    included. Misfits and placement are kept apart because each refined round is one more chance
-    for a look-alike's light patch to pass for cells: measured on the refined alignment, small
+    included. The rounds start from the first alignment or from the quad it started from
+    (``opened``, OpenCV's corners), whichever the refined shadow fits better: the plain template
+    slides a print's edge along a shadow's edge that runs beside it, by most of a cell where the
+    cells along that edge are all black (a 60 px grey print, 7.8 px at one corner, 1.45 px at the
+    centre; OpenCV's corners were within 0.8 px). On the strata bench (3x3, OpenCV 5.1) the centre
+    error of prints with an edge across went 0.123 / 0.166 / 0.129 / 0.136 -> 0.106 / 0.135 /
+    0.128 / 0.136 px RMS on seeds 1-4, with the same reads within one or two of 8700 (seeds 1-5)
+    and 5031 (DICT_4X4_100 seeds 1-3), false reads unchanged; seed 1: 0.123 -> 0.106 on 5.1,
+    0.110 on 4.8. Paired runs of the 160 photos: within the noise on 5.1 (20.9 / 23.1 s against
+    22.2 / 21.0), 5-11 % more on 4.8 (24.4 / 22.7 against 25.6 / 25.2).
+
+    Misfits and placement are kept apart because each refined round is one more chance for a
+    look-alike's light patch to pass for cells: measured on the refined alignment, small
     look-alikes beside 9.5-12 px markers read as ids 2 -> 5 times
     (``tests/test_second_look.py``). Large reads still over their bars are judged once more in
     the returned edge, by :func:`align_marker` (:data:`LARGE_SHADOW_SIDE_PX`).
@@ -596,6 +611,11 @@ def _realign_in_shadow(seen: np.ndarray, fittest: Step, strip: np.ndarray, crop:
     if seen is None:
         return (W, current[0]) + tuple(misfits) + (None,)
     best = (rms, W, current[0], seen, step, coef)
+    if opened is not None:
+        W_opened = cv2.getPerspectiveTransform(src.astype(np.float32), opened.astype(np.float32))
+        rms, seen, step, coef = _shadow_light(crop, n, template, W_opened, keep, data, design, fittest)
+        if seen is not None and rms < best[0]:
+            best = (rms, W_opened, current[0], seen, step, coef)
     n_cells = n + 2 * QUIET_CELLS
     for unshade, rounds in ((False, REALIGN_ROUNDS), (True, UNSHADED_ROUNDS)):
         rms, Wk, correlation, seen, step, coef = best

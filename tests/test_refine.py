@@ -10,7 +10,7 @@ from find_gcp.refine import align_marker
 from find_gcp.synthetic.effects import SUN_BURN, Effects
 from find_gcp.synthetic.scene import render_marker_patch
 
-from edge_prints import print_across_an_edge
+from edge_prints import print_across_an_edge, print_beside_an_edge
 
 
 def patch(side, centre, marker_id, *, white=235.0, quiet=1.0, burn=0.0, blur=0.7, rotation=21.0, tilt=(0.06, -0.04),
@@ -171,12 +171,13 @@ def _sharp_shadow(k):
 
 
 def _kept_centre_errors(prints, count):
-    """Centre errors (px) of ``count`` shadowed prints ``prints(k)``, each aligned as the drone
-    preset's bar keeps it."""
+    """Centre errors (px) of ``count`` shadowed prints ``prints(k)``, each aligned from a detector's
+    quad (the true corners half a pixel off) as the drone preset's bar keeps it."""
     out = []
     for k in range(count):
         img, truth = prints(k)
-        a = align_marker(img, np.asarray(truth.corners), marker_cells("DICT_3X3_32", truth.marker_id), misfit_bar=0.22)
+        start = jitter(truth.corners, 0.5, seed=1000 + k)
+        a = align_marker(img, start, marker_cells("DICT_3X3_32", truth.marker_id), misfit_bar=0.22)
         assert a.refined and a.data_residual <= 0.22  # a read the drone preset keeps
         out.append(float(np.hypot(*np.subtract(quad_centre(a.corners), truth.centre))))
     return np.array(out)
@@ -192,7 +193,8 @@ def test_a_sharp_shadow_edge_is_refined_before_the_print_is_aligned_in_it(monkey
     from find_gcp import refine
 
     refined = _kept_centre_errors(_sharp_shadow, 8)
-    # aligned once in the best coarse step these were 0.15 px RMS, up to 0.32 (OpenCV 5.1)
+    # 0.031 px RMS, at most 0.08 (OpenCV 5.1 and 4.8); aligned once in the best coarse step
+    # these were 0.15 px RMS, up to 0.32; with no rounds in the edge now 0.18, up to 0.29
     assert _rms(refined) < 0.1 and refined.max() < 0.2, refined
     monkeypatch.setattr(refine, "REALIGN_ROUNDS", 0)  # the edge found, the print not aligned in it
     monkeypatch.setattr(refine, "UNSHADED_ROUNDS", 0)
@@ -215,12 +217,14 @@ def test_the_shadow_is_taken_out_of_the_photo_before_the_print_is_aligned_again(
     refined_only = _kept_centre_errors(_edge_through_print, 12)
     monkeypatch.setattr(refine, "STEP_REFINEMENTS", 0)
     neither = _kept_centre_errors(_edge_through_print, 12)
-    # OpenCV 5.1 and 4.8: 0.022 px RMS, at most 0.05; 0.046 aligned only in the template's
-    # shadow, the edge refined among finer steps; 0.066 among the near steps alone (the code
-    # before either: 0.080, up to 0.23)
-    assert _rms(both) < 0.03 and both.max() < 0.06, both
-    assert _rms(refined_only) > 1.5 * _rms(both)
-    assert _rms(neither) > 1.25 * _rms(refined_only)
+    # OpenCV 5.1 / 4.8, from quads half a pixel off: 0.019 / 0.019 px RMS, at most 0.04; 0.024 /
+    # 0.024 aligned only in the template's shadow, the edge refined among finer steps; 0.058 /
+    # 0.059 among the near steps alone. From the true corners, before the rounds started from
+    # the first quad too (refine._realign_in_shadow): 0.022, 0.046 and 0.066 (the code before
+    # either: 0.080, up to 0.23)
+    assert _rms(both) < 0.025 and both.max() < 0.05, both
+    assert _rms(refined_only) > 1.15 * _rms(both)
+    assert _rms(neither) > 2 * _rms(refined_only)
 
 
 def _large_print_sharp_edge(k):
@@ -242,7 +246,23 @@ def test_a_large_print_is_judged_in_the_refined_edge_too():
     # judged in the coarse steps alone, 7 of the 24 misfit past the drone preset's bar (0.22-0.30,
     # OpenCV 5.1), and each of them is kept in the refined edge (_kept_centre_errors asserts it)
     assert sum(c > 0.22 for c in coarse) >= 5, coarse
-    assert _rms(errors) < 0.05 and errors.max() < 0.15, errors  # 0.037 px RMS, at most 0.11
+    assert _rms(errors) < 0.05 and errors.max() < 0.15, errors  # 0.033 px RMS, at most 0.12 / 0.14 (5.1 / 4.8)
+
+
+def test_a_print_beside_a_shadows_edge_is_aligned_again_from_where_it_started(monkeypatch):
+    # the plain template slides a print's side along a shadow's edge that runs beside it, where
+    # the cells along that side are all black; the realignment starts from whichever of the
+    # first alignment and the quad it started from the refined shadow fits better
+    from find_gcp import refine
+
+    both = _kept_centre_errors(print_beside_an_edge, 48)
+    real = refine._realign_in_shadow
+    monkeypatch.setattr(refine, "_realign_in_shadow", lambda *a, **kw: real(*a, **{**kw, "opened": None}))
+    from_first = _kept_centre_errors(print_beside_an_edge, 48)
+    # OpenCV 5.1 / 4.8: 0.17 / 0.17 px RMS, at most 0.40 / 0.37; from the first alignment alone
+    # 0.46 / 0.47, up to 1.8 / 2.2 (5 / 4 prints more than 0.6 px off)
+    assert _rms(both) < 0.22 and both.max() < 0.5, both
+    assert (from_first > 0.6).sum() >= 3 and _rms(from_first) > 2 * _rms(both), from_first
 
 
 def test_the_fit_changes_smoothly_with_the_markers_size():
