@@ -50,8 +50,9 @@ logger = logging.getLogger(__name__)
 #: 20: misread and unread quads read again in a shadow's light; 21: the blurrier search at the
 #: likeliest square of a blob none of whose quads reads, where ids are 3 cells apart; 22: the
 #: realignment in a shadow starts from the quad the first alignment started from when its
-#: shadow fits that better)
-CACHE_VERSION = 22
+#: shadow fits that better; 23: a blob's squares the blurrier search does not take are not
+#: picked for it)
+CACHE_VERSION = 23
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]

@@ -68,7 +68,7 @@ import numpy as np
 
 from . import dictionaries
 from .detect import clockwise, frame_light, frame_values, mean_side, normalise_output, sample_cells_of
-from .search import blurred_search_runs, likeliest_square, search_blurred, search_outline
+from .search import BLURRED_MIN_SIDE_PX, blurred_search_runs, likeliest_square, search_blurred, search_outline
 from .types import MarkerDetection
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -97,14 +97,16 @@ MAX_FIT_RESIDUAL = 0.15
 SQUARE_SEARCH_MAX_PX = 16.0
 #: candidate quads tried per blob
 MAX_QUADS_PER_BLOB = 6
-#: ... and of a blob none of whose quads reads, the first this many under SQUARE_SEARCH_MAX_PX
-#: are the black square's candidates for the blurrier search; the one some id fits best is
-#: searched (``search.likeliest_square``). A blurred 12-16 px 4x4 print that OpenCV does not
-#: outline is often a blob with a light hole: of the 74 such prints seed 1 of the strata bench
+#: ... and of a blob none of whose quads reads, the first this many with sides the blurrier
+#: search takes (``search.BLURRED_MIN_SIDE_PX`` up to SQUARE_SEARCH_MAX_PX) are the black
+#: square's candidates for it; the one some id fits best is searched
+#: (``search.likeliest_square``). A blurred 12-16 px 4x4 print that OpenCV does not outline is
+#: often a blob with a light hole: of the 74 such prints seed 1 of the strata bench
 #: (DICT_4X4_100) missed, 45 are found by the search at their true squares, 28 of them with
 #: no square of OpenCV's near, 13 of those with a blob. On seeds 1-3 (OpenCV 5.1): 29 more
 #: markers with the first quad alone, 44 with the likeliest of 3, 49 searching all 3 (for
-#: 14-20 %, 14-20 % and 27 % more time on the dense 4x4 photos), false reads 21 = 21 each
+#: 7-14 %, 14-20 % and 27 % more time on the dense 4x4 photos), false reads 21 = 21 each; 4
+#: more (48) once a square the search does not take (under 12 px) was no longer picked
 BLOB_SQUARES = 3
 #: a read whose every corner lies within this fraction of its side of a failed read's corners,
 #: with the same id, is the same failure and is not aligned again
@@ -690,8 +692,9 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
         if known.near(outline):
             continue
         misread.extend(q for q, read in zip(qs, outline_reads) if read is None)
-        if not any(read is not None for read in outline_reads):  # searched last, as OpenCV's unread squares
-            square = likeliest_square(gray, [q for q in qs[:BLOB_SQUARES] if mean_side(q) < square_max], detector)
+        if all(read is None for read in outline_reads):  # searched last, as OpenCV's unread squares
+            searched = [q for q in qs[:BLOB_SQUARES] if BLURRED_MIN_SIDE_PX <= mean_side(q) < square_max]
+            square = likeliest_square(gray, searched, detector)
             if square is not None:
                 unread.append(square)
         for read in outline_reads:
