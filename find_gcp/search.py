@@ -246,15 +246,18 @@ def _search(gray: np.ndarray, square: np.ndarray, detector: "Detector", image: s
     if not rough[order[0]] <= SEARCH_REACH * _bar(detector, hyps[order[0]][0], mean_side(square)):
         return None
     fits = []
-    for k in order:
+    for k in order:  # ranked by misfit alone: placed only when kept (align_marker's ``place``)
         marker_id, turn, cells = hyps[k]
-        a = align_marker(gray, square, cells, border_bits=border_bits, retry_corners=False, blur_px=blur_px)
+        a = align_marker(gray, square, cells, border_bits=border_bits, retry_corners=False, blur_px=blur_px,
+                         place=False)
         fits.append((a.data_residual if a.refined and math.isfinite(a.data_residual) else math.inf, k, a))
     fits.sort(key=lambda f: f[0])
     (best, k, a), runner_up = fits[0], fits[1][0]
-    marker_id, turn = hyps[k][0], hyps[k][1]
-    if not (best <= _bar(detector, marker_id, mean_side(a.corners)) and best <= ratio * runner_up
-            and (math.isfinite(runner_up) or not aligned_runner_up)):
+    marker_id, turn, cells = hyps[k]
+    if not (best <= ratio * runner_up and (math.isfinite(runner_up) or not aligned_runner_up)):
+        return None
+    a = align_marker(gray, square, cells, border_bits=border_bits, retry_corners=False, blur_px=blur_px)
+    if not best <= _bar(detector, marker_id, mean_side(a.corners)):
         return None
     # the cells were turned ``turn`` times by np.rot90 (a quarter turn anticlockwise as the photo
     # shows it) to fit the square's corners in the order given: the marker's own first corner

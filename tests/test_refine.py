@@ -277,3 +277,18 @@ def test_the_fit_changes_smoothly_with_the_markers_size():
         misfits.append(a.data_residual)
     assert np.max(np.abs(np.diff(misfits))) < 0.08, np.round(misfits, 3)
     assert max(misfits) < 0.22
+
+
+def test_placing_a_print_in_its_shadow_moves_it_but_leaves_the_misfits_its_bars_judge():
+    # align_marker skips the rounds that place a print in a shadow when those misfits reject the
+    # read, and the template search ranks its hypotheses unplaced (place=False): both rest on this
+    moved = 0
+    for k in range(12):
+        img, truth = print_across_an_edge(k, k, side=(14, 30), offset=0.3, darkness=(0.4, 0.6), softness=(1, 4),
+                                          grey=k % 2 == 0)
+        start, cells = jitter(truth.corners, 0.5, seed=2000 + k), marker_cells("DICT_3X3_32", truth.marker_id)
+        placed, unplaced = (align_marker(img, start, cells, place=place) for place in (True, False))
+        assert placed.refined and unplaced.refined
+        assert (placed.data_residual, placed.residual) == (unplaced.data_residual, unplaced.residual)
+        moved += float(np.abs(placed.corners - unplaced.corners).max()) > 0.01
+    assert moved >= 8, moved  # 11 of 12 by 0.6-2.3 px (OpenCV 5.1 and 4.8)
