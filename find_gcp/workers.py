@@ -5,15 +5,27 @@ both run one photo per task in a pool of processes (``spawn``/``forkserver``-saf
 work and initializer functions, the per-worker state built once in the initializer). At most
 ``2 x workers`` tasks are in flight, so each worker holds one decoded photo and has the next
 queued: memory does not grow with the survey.
+
+Each worker runs numpy's linear algebra on one thread (:data:`ONE_THREAD`). numpy's BLAS starts
+a thread per core in every process, and with one worker per core they take turns on cores the
+other workers need: the template alignment's small products gain nothing from them. On 80 of
+the strata bench's dense photos (3x3, ``find-gcp detect -j 2`` on 2 cores, OpenCV 5.1), 11.2 s
+with BLAS's own threads, 8.6 s with one, the same output; on ``bench/throughput.py``'s 20 MP
+survey photos, where OpenCV's pass and JPEG decoding take most of the time, no measurable change.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import multiprocessing
 import os
 import signal
-from typing import Any, Callable, Dict, Iterable, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, Iterable, Iterator, Optional, Sequence, Tuple
+
+#: set in the workers' environment (a BLAS reads its variable once, when numpy loads it), unless
+#: the user set them: OpenBLAS (numpy's wheels), MKL and OpenMP builds
+ONE_THREAD = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS")
 
 
 def worker_count(workers: Optional[int]) -> int:
@@ -47,6 +59,20 @@ def _mp_context():
     return multiprocessing.get_context("spawn")
 
 
+@contextlib.contextmanager
+def _workers_environment() -> Iterator[None]:
+    """:data:`ONE_THREAD` set to 1 while worker processes start (they inherit this process's
+    environment; the forkserver too, started with the first pool), then as it was."""
+    added = [name for name in ONE_THREAD if name not in os.environ]
+    for name in added:
+        os.environ[name] = "1"
+    try:
+        yield
+    finally:
+        for name in added:
+            os.environ.pop(name, None)
+
+
 def run_in_pool(items: Iterable[Tuple[Any, ...]], work: Callable[[Any], Any], n: int,
                 initializer: Callable[..., None], initargs: Sequence[Any], done: Callable[[Any, tuple], None]) -> None:
     """``work(item[0])`` for each item in ``n`` worker processes; ``done(result, item)`` is called
@@ -54,8 +80,8 @@ def run_in_pool(items: Iterable[Tuple[Any, ...]], work: Callable[[Any], Any], n:
     in ``work`` or ``done`` cancels what is queued and propagates."""
     pending: Dict[cf.Future, tuple] = {}
     queue = iter(items)
-    with cf.ProcessPoolExecutor(max_workers=n, mp_context=_mp_context(), initializer=initializer,
-                                initargs=tuple(initargs)) as pool:
+    with _workers_environment(), cf.ProcessPoolExecutor(max_workers=n, mp_context=_mp_context(),
+                                                        initializer=initializer, initargs=tuple(initargs)) as pool:
         try:
             while True:
                 while len(pending) < 2 * n:
