@@ -355,7 +355,7 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
     ranks its hypotheses by misfit, and places only the one it keeps. On the strata bench's 160
     dense photos (seed 1, OpenCV 5.1) the same markers came out at the same corners with 183 of
     the 3x3 set's 481 realignments skipped, in 7 % less time (three paired runs); with
-    DICT_4X4_100, whose blurrier search aligns more hypotheses, 29 % less.
+    DICT_4X4_100, whose blurrier search aligns more hypotheses, 25-29 % less (two paired runs).
     """
     quad = np.asarray(corners, dtype=np.float64).reshape(4, 2)
     n = int(cells.shape[0])
