@@ -51,8 +51,9 @@ logger = logging.getLogger(__name__)
 #: likeliest square of a blob none of whose quads reads, where ids are 3 cells apart; 22: the
 #: realignment in a shadow starts from the quad the first alignment started from when its
 #: shadow fits that better; 23: a blob's squares the blurrier search does not take are not
-#: picked for it)
-CACHE_VERSION = 23
+#: picked for it; 24: upsampled reads that hang on a half-light cell are searched, not taken,
+#: on OpenCV 4.8 as on 5.x)
+CACHE_VERSION = 24
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]

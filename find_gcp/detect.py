@@ -23,13 +23,14 @@ import os
 import re
 from dataclasses import dataclass, fields
 from functools import lru_cache
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, Iterable, List, Mapping, NamedTuple, Optional, Sequence, Tuple, Union
 
 import cv2
 import numpy as np
 
 from . import dictionaries
 from .errors import ConfigError
+from .opencv_cells import Doubtful, has_strict_reading, split_doubtful
 from .refine import align_marker, shadow_steps
 from .template import PHOTO_BLUR_PX
 from .types import ImageResult, MarkerDetection, Problem
@@ -658,6 +659,17 @@ def normalise_output(corners: Any, ids: Any) -> Tuple[List[np.ndarray], List[int
     return corner_list, id_list
 
 
+class OpenCVReads(NamedTuple):
+    """What ``Detector.aruco_reads`` returns: OpenCV's reads (corners, the marker's top-left
+    first, and ids), the quads it rejected (those of doubtful reads among them), and the reads
+    set apart as doubtful (``opencv_cells.Doubtful``)."""
+
+    corners: List[np.ndarray]
+    ids: List[int]
+    rejected: List[np.ndarray]
+    doubtful: List[Doubtful]
+
+
 class Detector:
     """Finds markers in grayscale images with one fixed configuration.
 
@@ -680,18 +692,31 @@ class Detector:
         gray = np.ascontiguousarray(gray)
         if gray.ndim != 2 or gray.dtype != np.uint8:
             raise ValueError(f"expected an 8-bit grayscale image, got shape {gray.shape} dtype {gray.dtype}")
-        raw_corners, raw_ids, rejected = self.aruco.detectMarkers(gray)
-        corner_list, id_list = normalise_output(raw_corners, raw_ids)
+        corner_list, id_list, rejected, _ = self.aruco_reads(gray)
         measured = [(quad, self.measure(gray, quad, marker_id, image)) for quad, marker_id in zip(corner_list, id_list)]
         found = [d for _, d in measured if d is not None]
         if self.config.second_look:
             from .second_look import look_again
 
             dropped = [quad for quad, d in measured if d is None]
-            found += look_again(gray, self, found, _normalise_rejected(rejected), image, dropped)
+            found += look_again(gray, self, found, rejected, image, dropped)
         detections, problems = resolve_duplicates(found, image)
         height, width = gray.shape
         return ImageResult(path=image, width=width, height=height, detections=detections, problems=problems)
+
+    def aruco_reads(self, gray: np.ndarray, doubtful: bool = False) -> "OpenCVReads":
+        """OpenCV's reads of ``gray`` and the quads it rejected; with ``doubtful``, the reads
+        that hang on a half-light cell, which OpenCV 4.8 takes and 5.x rejects, are set apart
+        alike on both (``find_gcp.opencv_cells``)."""
+        raw_corners, raw_ids, raw_rejected = self.aruco.detectMarkers(gray)
+        corners, ids = normalise_output(raw_corners, raw_ids)
+        rejected = _normalise_rejected(raw_rejected)
+        if not doubtful:
+            return OpenCVReads(corners, ids, rejected, [])
+        corners, ids, doubtful_reads = split_doubtful(gray, corners, ids, rejected, self.config.dictionary, self._params)
+        if not has_strict_reading():  # what 5.x would have rejected
+            rejected = rejected + [read.corners for read in doubtful_reads]
+        return OpenCVReads(corners, ids, rejected, doubtful_reads)
 
     def expected_cells(self, marker_id: int) -> np.ndarray:
         return dictionaries.marker_cells(self.config.dictionary, marker_id, self.border_bits)

@@ -24,6 +24,10 @@ any other id's does. So the paper outlines of prints that no marker explains are
    OpenCV outlined and no threshold read, and at the likeliest of a blob's unread quads
    (:func:`likeliest_square`; :mod:`find_gcp.second_look`).
 
+:func:`search_square` runs steps 1-4 at a black square given as such: the quad of an upsampled
+read that hangs on a half-light cell (``find_gcp.opencv_cells``), where the ratio test decides
+between the ids that cell could make.
+
 The read is then measured like any second-look read (``Detector.measure`` with the template
 fit required, and the template blurred as the search found it) except for the decode margin,
 which is reported as the cells show it (often 0).
@@ -185,7 +189,18 @@ def search_outline(gray: np.ndarray, outline: np.ndarray, detector: "Detector",
     n = hyps[0][2].shape[0]
     outline = clockwise(np.asarray(outline, dtype=np.float64).reshape(4, 2))  # the hypotheses are turns, not mirrors
     centre = outline.mean(axis=0)
-    square = centre + (outline - centre) * (n / (n + 2 * QUIET_SHRINK_CELLS))
+    return search_square(gray, centre + (outline - centre) * (n / (n + 2 * QUIET_SHRINK_CELLS)), detector, image)
+
+
+def search_square(gray: np.ndarray, square: np.ndarray, detector: "Detector",
+                  image: str = "") -> Optional[MarkerDetection]:
+    """The marker whose template alone fits a black ``square`` (4 corners, starting at any of
+    them, either way round: a first guess at the marker's outline), or None: the search of
+    :func:`search_outline` without the paper round it."""
+    ratio = detector.config.template_search_ratio
+    if not ratio or len(hypotheses(detector.config.dictionary, detector.border_bits)) < 2:
+        return None
+    square = clockwise(np.asarray(square, dtype=np.float64).reshape(4, 2))
     d = _search(gray, square, detector, image, PHOTO_BLUR_PX, ratio)
     if d is None:
         d = search_blurred(gray, square, detector, image)

@@ -28,7 +28,13 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
 3. the small regions where ink meets paper and no marker has been found yet are cut out,
    upsampled 2x, packed into one mosaic and read by OpenCV's own detector
    (:func:`upsampled_reads`): a 9-16 px marker whose polygon did not come out as a quad at
-   full resolution often does at twice the size;
+   full resolution often does at twice the size. A read there that hangs on a cell half light
+   and half dark (OpenCV 4.8 reads it dark, 5.x rejects the quad: ``find_gcp.opencv_cells``) is
+   treated alike on both: judged as read where its half-light cells, read either way, make no
+   other id, else searched with every id's template (:func:`find_gcp.search.search_square`),
+   whose ratio test decides between the ids those cells could make. Over 320 photos without
+   markers (614 MP, 3x3) OpenCV 4.8's reads there had made 3 false ids that 5.1 did not, each
+   on such a cell, two of them where the cell read light made another id;
 4. in the regions still without a marker, the paper itself is outlined (:func:`paper_quads`):
    a stone lying across a white print's quiet zone joins the black square to the ground, which
    the blob pass's threshold calls dark next to the bright paper, so no blob ends at the quiet
@@ -67,8 +73,9 @@ import cv2
 import numpy as np
 
 from . import dictionaries
-from .detect import clockwise, frame_light, frame_values, mean_side, normalise_output, sample_cells_of
-from .search import BLURRED_MIN_SIDE_PX, blurred_search_runs, likeliest_square, search_blurred, search_outline
+from .detect import clockwise, frame_light, frame_values, mean_side, sample_cells_of
+from .opencv_cells import Doubtful
+from .search import BLURRED_MIN_SIDE_PX, blurred_search_runs, likeliest_square, search_blurred, search_outline, search_square
 from .types import MarkerDetection
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -546,17 +553,18 @@ TILE_BORDER = 4
 MOSAIC_WIDTH = 1024
 
 
-def upsampled_reads(gray: np.ndarray, aruco: "cv2.aruco.ArucoDetector", regions: Sequence[Box],
-                    known: Sequence[np.ndarray] = ()) -> List[Read]:
-    """OpenCV's reads of small print regions upsampled :data:`UPSAMPLE` x: (corners in
-    full-resolution pixels, in the marker's own order, id) each.
+def upsampled_reads(gray: np.ndarray, detector: "Detector", regions: Sequence[Box],
+                    known: Sequence[np.ndarray] = ()) -> Tuple[List[Read], List[Doubtful]]:
+    """OpenCV's reads of small print regions upsampled :data:`UPSAMPLE` x, (corners in
+    full-resolution pixels, in the marker's own order, id) each, and the doubtful reads, those
+    that hang on a half-light cell (``Detector.aruco_reads``), in full-resolution pixels.
 
     OpenCV traces a marker of 9-16 px as a contour of a few dozen pixels, and its polygon
     approximation often does not come out as 4 corners, or its cells are sampled from 2-3
     pixels; upsampled, the same marker is a clean quad. The regions
     (:data:`UPSAMPLE_REGION_PX`, :func:`_unexplained` by the ``known`` markers) are cut out with
-    :data:`UPSAMPLE_MARGIN_PX` of ground, upsampled and packed into one mosaic, so that
-    ``aruco`` (the first pass's detector, same settings) runs once.
+    :data:`UPSAMPLE_MARGIN_PX` of ground, upsampled and packed into one mosaic, so that the
+    first pass's OpenCV detector (``detector.aruco_reads``, same settings) runs once.
     """
     lo, hi = UPSAMPLE_REGION_PX
     tiles = []
@@ -566,7 +574,7 @@ def upsampled_reads(gray: np.ndarray, aruco: "cv2.aruco.ArucoDetector", regions:
             up = cv2.resize(gray[r0:r1, c0:c1], None, fx=UPSAMPLE, fy=UPSAMPLE, interpolation=cv2.INTER_CUBIC)
             tiles.append(((c0, r0), cv2.copyMakeBorder(up, *(TILE_BORDER,) * 4, cv2.BORDER_REPLICATE)))
     if not tiles:
-        return []
+        return [], []
     # Shelf packing, tallest first: each row as high as its first tile.
     tiles.sort(key=lambda t: -t[1].shape[0])
     placed, x, y, row_h = [], 0, 0, 0
@@ -579,17 +587,23 @@ def upsampled_reads(gray: np.ndarray, aruco: "cv2.aruco.ArucoDetector", regions:
     mosaic = np.full((y + row_h, max(p[1] + p[3] for p in placed)), 255, dtype=np.uint8)
     for (origin, tile), (_, x, y, w, h) in zip(tiles, placed):
         mosaic[y:y + h, x:x + w] = tile
-    corners, ids, _ = aruco.detectMarkers(mosaic)
+    found = detector.aruco_reads(mosaic, doubtful=True)
     reads: List[Read] = []
-    for quad, marker_id in zip(*normalise_output(corners, ids)):
+    doubtful: List[Doubtful] = []
+    for quad, marker_id, rivals in ([(q, i, None) for q, i in zip(found.corners, found.ids)]
+                                    + [(d.corners, d.marker_id, d.rivals) for d in found.doubtful]):
         for (c0, r0), x, y, w, h in placed:
             inner = quad - [x + TILE_BORDER, y + TILE_BORDER]
             size = np.array([w, h]) - 2 * TILE_BORDER
             if np.all(inner >= 0) and np.all(inner < size):
                 # upsampled pixel centres to full-resolution ones
-                reads.append(((inner + 0.5) / UPSAMPLE - 0.5 + [c0, r0], marker_id))
+                full = (inner + 0.5) / UPSAMPLE - 0.5 + [c0, r0]
+                if rivals is None:
+                    reads.append((full, marker_id))
+                else:
+                    doubtful.append(Doubtful(full, marker_id, rivals))
                 break
-    return reads
+    return reads, doubtful
 
 
 #: the paper pass: adaptive threshold window (px) and how far above the local mean (grey
@@ -700,9 +714,16 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
         for read in outline_reads:
             if read is not None and accept(*read):
                 break
-    for quad, marker_id in upsampled_reads(gray, detector.aruco, regions, known.quads):
+    up, doubtful = upsampled_reads(gray, detector, regions, known.quads)
+    for quad, marker_id in up:
         if not known.near(quad):
             accept(quad, marker_id)
+    for read in doubtful:  # judged as read where the half-light cells decide no id, else searched
+        if known.near(read.corners) or (not read.rivals and accept(read.corners, read.marker_id)):
+            continue
+        d = search_square(gray, read.corners, detector, image)
+        if d is not None:
+            keep(d)
     quads = [q for q in paper_quads(gray, regions, known.quads) if not known.near(q)]
     for quad, read in zip(quads, read_quads(gray, quads, dictionary, border_bits)):
         if read is not None and not known.near(quad):

@@ -399,17 +399,17 @@ def test_a_failed_read_is_not_aligned_again_from_nearly_the_same_quad():
 def test_upsampled_reads_map_back_to_the_photos_pixels():
     # OpenCV reads the small regions upsampled 2x in one mosaic: each read must land on its own
     # marker, in full-resolution pixel centres (a half-pixel slip would show here)
-    aruco = Detector(build_config(dictionary=99)).aruco
+    detector = Detector(build_config(dictionary=99))
     errors = []
     for seed in (10, 11, 12, 13):
         gray, view = _scene(seed, n_markers=6, side_px=(10, 14))
         truth = {m.marker_id: np.asarray(m.corners) for m in view.visible_markers()}
         regions = second_look._print_regions(second_look._half(gray))
-        reads = second_look.upsampled_reads(gray, aruco, regions)
+        reads, _ = second_look.upsampled_reads(gray, detector, regions)
         assert sorted(marker_id for _, marker_id in reads) == sorted(truth)
         errors += [corners.mean(axis=0) - truth[marker_id].mean(axis=0) for corners, marker_id in reads]
         # a region holding only a marker found already is not read again
-        assert second_look.upsampled_reads(gray, aruco, regions, list(truth.values())) == []
+        assert second_look.upsampled_reads(gray, detector, regions, list(truth.values())) == ([], [])
     # OpenCV's corners, before alignment, are whole upsampled pixels: a quarter pixel here
     errors = np.array(errors)
     assert np.abs(errors).max() < 0.5
@@ -425,7 +425,7 @@ def test_small_blurred_markers_are_found_upsampled(monkeypatch):
     upsampled_reads = second_look.upsampled_reads
     for upsampled in (False, True):
         monkeypatch.setattr(second_look, "upsampled_reads",
-                            upsampled_reads if upsampled else lambda *args, **kwargs: [])
+                            upsampled_reads if upsampled else lambda *args, **kwargs: ([], []))
         counts[upsampled] = 0
         for seed in (10, 12, 14, 18):
             gray, view = _scene(seed, n_markers=6, side_px=(9, 13), blur_sigma=1.1)
