@@ -32,13 +32,19 @@ import numpy as np
 from . import dictionaries
 
 #: OpenCV's validBitIdThreshold (its default from 4.10): a cell whose light share is further
-#: than this from the bit it should have is wrong
+#: than this from the bit it should have is wrong. Where OpenCV has the parameter, its value
+#: set there is used (:func:`valid_bit_threshold`)
 VALID_BIT_THRESHOLD = 0.49
 
 
 def has_strict_reading() -> bool:
     """Whether the installed OpenCV reads cells by the share rule itself."""
     return hasattr(cv2.aruco.DetectorParameters(), "validBitIdThreshold")
+
+
+def valid_bit_threshold(params: "cv2.aruco.DetectorParameters") -> float:
+    """The share rule's threshold: ``params``' own where OpenCV has it, else OpenCV's default."""
+    return float(getattr(params, "validBitIdThreshold", VALID_BIT_THRESHOLD))
 
 
 def cell_shares(gray: np.ndarray, corners: np.ndarray, cells: int, params: "cv2.aruco.DetectorParameters") -> np.ndarray:
@@ -60,10 +66,11 @@ def cell_shares(gray: np.ndarray, corners: np.ndarray, cells: int, params: "cv2.
     return blocks.sum(axis=(1, 3)) / float(inner * inner)
 
 
-def strict_errors(shares: np.ndarray, expected: np.ndarray, border_bits: int) -> Tuple[int, int]:
+def strict_errors(shares: np.ndarray, expected: np.ndarray, border_bits: int,
+                  threshold: float = VALID_BIT_THRESHOLD) -> Tuple[int, int]:
     """(border cells, data cells) the share rule reads wrong; ``expected``: the marker's cells as
     printed (``dictionaries.marker_cells``, True = white), in the orientation of ``shares``."""
-    wrong = np.abs(shares - expected) > VALID_BIT_THRESHOLD
+    wrong = np.abs(shares - expected) > threshold
     data = wrong[border_bits:-border_bits, border_bits:-border_bits]
     return int(wrong.sum() - data.sum()), int(data.sum())
 
@@ -98,7 +105,8 @@ def half_rounded_read(gray: np.ndarray, quad: np.ndarray, dictionary: str,
     cells = d.markerSize + 2 * border_bits
     quad = np.asarray(quad, dtype=np.float64).reshape(4, 2)
     shares = cell_shares(gray, quad, cells, params)
-    half = (shares > VALID_BIT_THRESHOLD) & (shares < 1 - VALID_BIT_THRESHOLD)
+    threshold = valid_bit_threshold(params)
+    half = (shares > threshold) & (shares < 1 - threshold)
     light = (shares > 0.5).astype(np.uint8)
     read = _identify(light, d, border_bits, params)
     if read is None or not half.any():
