@@ -51,8 +51,8 @@ logger = logging.getLogger(__name__)
 #: likeliest square of a blob none of whose quads reads, where ids are 3 cells apart; 22: the
 #: realignment in a shadow starts from the quad the first alignment started from when its
 #: shadow fits that better; 23: a blob's squares the blurrier search does not take are not
-#: picked for it; 24: upsampled reads that hang on a half-light cell are searched, not taken,
-#: on OpenCV 4.8 as on 5.x)
+#: picked for it; 24: upsampled reads that hang on a half-light cell are treated alike on
+#: OpenCV 4.8 and 5.x: judged as read where the cell makes no rival id, else searched)
 CACHE_VERSION = 24
 
 #: (absolute path, size, mtime_ns)

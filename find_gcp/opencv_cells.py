@@ -18,12 +18,13 @@ A read that hangs on such a cell is *doubtful* (:func:`split_doubtful`): on an o
 read the share rule turns down, on a newer one a rejected quad the older rounding reads as an
 id (:func:`half_rounded_read`). The set is the same on both, so find-gcp treats them alike
 (``second_look.look_again``): a doubtful read whose half-light cells, read either way, make no
-other id is judged like any read; one whose cells could make another id (its *rivals*) is
-left to the template search, which decides between them.
+other id is judged like any read; one whose cells could make another id (its *rivals*), or
+that does not hold up, is left to the template search, which decides between the ids.
 """
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import List, NamedTuple, Optional, Sequence, Tuple
 
 import cv2
@@ -37,6 +38,7 @@ from . import dictionaries
 VALID_BIT_THRESHOLD = 0.49
 
 
+@lru_cache(maxsize=1)
 def has_strict_reading() -> bool:
     """Whether the installed OpenCV reads cells by the share rule itself."""
     return hasattr(cv2.aruco.DetectorParameters(), "validBitIdThreshold")
@@ -100,11 +102,16 @@ def half_rounded_read(gray: np.ndarray, quad: np.ndarray, dictionary: str,
     """OpenCV 4.8's read of ``quad`` (4 corners clockwise, from any of them) when it hangs on a
     half-light cell: a share over one half is light, as 4.8 rounds it; None when that reads no
     id, or when no cell is half light (the share rule reads such a quad the same)."""
-    border_bits = int(params.markerBorderBits)
     d = dictionaries.get_dictionary(dictionary)
-    cells = d.markerSize + 2 * border_bits
     quad = np.asarray(quad, dtype=np.float64).reshape(4, 2)
-    shares = cell_shares(gray, quad, cells, params)
+    return _half_rounded(cell_shares(gray, quad, d.markerSize + 2 * int(params.markerBorderBits), params), quad, d, params)
+
+
+def _half_rounded(shares: np.ndarray, quad: np.ndarray, d: "cv2.aruco.Dictionary",
+                  params: "cv2.aruco.DetectorParameters") -> Optional[Doubtful]:
+    """:func:`half_rounded_read` from the quad's cell shares."""
+    border_bits = int(params.markerBorderBits)
+    cells = shares.shape[0]
     threshold = valid_bit_threshold(params)
     half = (shares > threshold) & (shares < 1 - threshold)
     light = (shares > 0.5).astype(np.uint8)
@@ -142,8 +149,9 @@ def split_doubtful(gray: np.ndarray, corners: Sequence[np.ndarray], ids: Sequenc
     kept_corners, kept_ids, doubtful = [], [], []
     for quad, marker_id in zip(corners, ids):
         expected = dictionaries.marker_cells(dictionary, marker_id, border_bits).astype(np.float64)
-        border, data = strict_errors(cell_shares(gray, quad, cells, params), expected, border_bits)
-        read = half_rounded_read(gray, quad, dictionary, params) if border > max_border or data > max_data else None
+        shares = cell_shares(gray, quad, cells, params)
+        border, data = strict_errors(shares, expected, border_bits)
+        read = _half_rounded(shares, np.asarray(quad, dtype=np.float64), d, params) if border > max_border or data > max_data else None
         if read is not None and read.marker_id == marker_id:
             doubtful.append(read)
         else:

@@ -31,8 +31,8 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
    full resolution often does at twice the size. A read there that hangs on a cell half light
    and half dark (OpenCV 4.8 reads it dark, 5.x rejects the quad: ``find_gcp.opencv_cells``) is
    treated alike on both: judged as read where its half-light cells, read either way, make no
-   other id, else searched with every id's template (:func:`find_gcp.search.search_square`),
-   whose ratio test decides between the ids those cells could make. Over 320 photos without
+   other id; searched with every id's template (:func:`find_gcp.search.search_square`) where
+   they do or where the read does not hold up, the search's ratio test deciding between the ids. Over 320 photos without
    markers (614 MP, 3x3) OpenCV 4.8's reads there had made 3 false ids that 5.1 did not, each
    on such a cell, two of them where the cell read light made another id;
 4. in the regions still without a marker, the paper itself is outlined (:func:`paper_quads`):
@@ -718,7 +718,7 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
     for quad, marker_id in up:
         if not known.near(quad):
             accept(quad, marker_id)
-    for read in doubtful:  # judged as read where the half-light cells decide no id, else searched
+    for read in doubtful:  # judged as read where its half-light cells make no rival id; else, or failing, searched
         if known.near(read.corners) or (not read.rivals and accept(read.corners, read.marker_id)):
             continue
         d = search_square(gray, read.corners, detector, image)
