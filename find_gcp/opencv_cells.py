@@ -150,7 +150,7 @@ def split_doubtful(gray: np.ndarray, corners: Sequence[np.ndarray], ids: Sequenc
     for quad, marker_id in zip(corners, ids):
         expected = dictionaries.marker_cells(dictionary, marker_id, border_bits).astype(np.float64)
         shares = cell_shares(gray, quad, cells, params)
-        border, data = strict_errors(shares, expected, border_bits)
+        border, data = strict_errors(shares, expected, border_bits, valid_bit_threshold(params))
         read = _half_rounded(shares, np.asarray(quad, dtype=np.float64), d, params) if border > max_border or data > max_data else None
         if read is not None and read.marker_id == marker_id:
             doubtful.append(read)

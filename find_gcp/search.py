@@ -181,10 +181,8 @@ def search_outline(gray: np.ndarray, outline: np.ndarray, detector: "Detector",
                    image: str = "") -> Optional[MarkerDetection]:
     """The marker whose template alone fits inside a print's paper ``outline`` (4 corners,
     starting at any of them, either way round), or None; see the module text."""
-    ratio = detector.config.template_search_ratio
-    dictionary, border_bits = detector.config.dictionary, detector.border_bits
-    hyps = hypotheses(dictionary, border_bits)
-    if not ratio or len(hyps) < 2:  # no search, nothing to search, or no runner-up to beat
+    hyps = hypotheses(detector.config.dictionary, detector.border_bits)
+    if not hyps:  # nothing to search (search_square also turns down a set without a runner-up)
         return None
     n = hyps[0][2].shape[0]
     outline = clockwise(np.asarray(outline, dtype=np.float64).reshape(4, 2))  # the hypotheses are turns, not mirrors
@@ -199,7 +197,7 @@ def search_square(gray: np.ndarray, square: np.ndarray, detector: "Detector",
     :func:`search_outline` without the paper round it."""
     ratio = detector.config.template_search_ratio
     if not ratio or len(hypotheses(detector.config.dictionary, detector.border_bits)) < 2:
-        return None
+        return None  # no search, nothing to search, or no runner-up to beat
     square = clockwise(np.asarray(square, dtype=np.float64).reshape(4, 2))
     d = _search(gray, square, detector, image, PHOTO_BLUR_PX, ratio)
     if d is None:

@@ -32,9 +32,10 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
    and half dark (OpenCV 4.8 reads it dark, 5.x rejects the quad: ``find_gcp.opencv_cells``) is
    treated alike on both: judged as read where its half-light cells, read either way, make no
    other id; searched with every id's template (:func:`find_gcp.search.search_square`) where
-   they do or where the read does not hold up, the search's ratio test deciding between the ids. Over 320 photos without
-   markers (614 MP, 3x3) OpenCV 4.8's reads there had made 3 false ids that 5.1 did not, each
-   on such a cell, two of them where the cell read light made another id;
+   they do or where the read does not hold up, the search's ratio test deciding between the
+   ids. Over 320 photos without markers (614 MP, 3x3) OpenCV 4.8's reads there had made 3 false
+   ids that 5.1 did not, each on such a cell, two of them where the cell read light made
+   another id;
 4. in the regions still without a marker, the paper itself is outlined (:func:`paper_quads`):
    a stone lying across a white print's quiet zone joins the black square to the ground, which
    the blob pass's threshold calls dark next to the bright paper, so no blob ends at the quiet
@@ -587,22 +588,19 @@ def upsampled_reads(gray: np.ndarray, detector: "Detector", regions: Sequence[Bo
     mosaic = np.full((y + row_h, max(p[1] + p[3] for p in placed)), 255, dtype=np.uint8)
     for (origin, tile), (_, x, y, w, h) in zip(tiles, placed):
         mosaic[y:y + h, x:x + w] = tile
-    found = detector.aruco_reads(mosaic, doubtful=True)
-    reads: List[Read] = []
-    doubtful: List[Doubtful] = []
-    for quad, marker_id, rivals in ([(q, i, None) for q, i in zip(found.corners, found.ids)]
-                                    + [(d.corners, d.marker_id, d.rivals) for d in found.doubtful]):
+    def in_photo(quad: np.ndarray) -> Optional[np.ndarray]:
+        """A quad of the mosaic in full-resolution pixels of the photo, None across tiles."""
         for (c0, r0), x, y, w, h in placed:
             inner = quad - [x + TILE_BORDER, y + TILE_BORDER]
             size = np.array([w, h]) - 2 * TILE_BORDER
             if np.all(inner >= 0) and np.all(inner < size):
-                # upsampled pixel centres to full-resolution ones
-                full = (inner + 0.5) / UPSAMPLE - 0.5 + [c0, r0]
-                if rivals is None:
-                    reads.append((full, marker_id))
-                else:
-                    doubtful.append(Doubtful(full, marker_id, rivals))
-                break
+                return (inner + 0.5) / UPSAMPLE - 0.5 + [c0, r0]  # upsampled pixel centres to full-resolution ones
+        return None
+
+    found = detector.aruco_reads(mosaic, doubtful=True)
+    reads: List[Read] = [(full, marker_id) for quad, marker_id in zip(found.corners, found.ids)
+                         if (full := in_photo(quad)) is not None]
+    doubtful = [read._replace(corners=full) for read in found.doubtful if (full := in_photo(read.corners)) is not None]
     return reads, doubtful
 
 
