@@ -31,7 +31,7 @@ import numpy as np
 from . import dictionaries
 from .errors import ConfigError
 from .opencv_cells import Doubtful, has_strict_reading, split_doubtful
-from .refine import align_marker, shadow_steps
+from .refine import COARSE_BANDS, align_marker, band_images, band_is_light, shadow_steps
 from .template import PHOTO_BLUR_PX
 from .types import ImageResult, MarkerDetection, Problem
 
@@ -535,12 +535,14 @@ def _frame_fits(n: int, border_bits: int) -> Tuple[np.ndarray, ...]:
     e = colour.ravel()[frame]
     plain = np.stack([np.ones_like(e), e], axis=1)
     plain_op = np.linalg.pinv(plain)
-    steps = shadow_steps(m, m, float(m))
+    bands = band_images(m, m, float(m), COARSE_BANDS)
+    steps = np.concatenate([shadow_steps(m, m, float(m)), bands])
+    is_band = np.arange(len(steps)) >= len(steps) - len(bands)
     shade = steps[:, frame]  # (S, frame cells)
     X = np.stack([np.broadcast_to(plain[:, 0], shade.shape), np.broadcast_to(e, shade.shape), shade, shade * e], axis=-1)
     XtX = np.einsum("ski,skj->sij", X, X) + 1e-9 * np.eye(4)
     op = np.linalg.solve(XtX, X.transpose(0, 2, 1))  # (S, 4, frame cells)
-    out = (frame, plain, plain_op, X, op, steps)
+    out = (frame, plain, plain_op, X, op, steps, is_band)
     for a in out:
         a.setflags(write=False)
     return out
@@ -564,19 +566,23 @@ def frame_light(values: np.ndarray, n: int, border_bits: int = 1) -> Tuple[np.nd
     measured where the colours do not depend on the id: the frame, that is the black border
     cells and the ring of cells just outside them (quiet zone, white), ``values`` as
     :func:`frame_values` samples them (one row per print). Each of the alignment's shadow steps
-    (``refine.shadow_steps``) is fitted to the frame as a black and a white level in the light
-    and in the shade; the best one explains the frame when it leaves at most
+    (``refine.shadow_steps``) and bands of shade (``refine.COARSE_BANDS``: a pole's shadow
+    narrower than the print, whose two edges no one step explains; only those that move the
+    black level and the contrast alike, ``refine.band_is_light``) is fitted to the frame as a
+    black and a white level in the light and in the shade; the best one explains the frame when
+    it leaves at most
     :data:`SHADOW_FRAME_RESIDUAL` of the frame's misfit without a step, and the two levels it
     gives are more than 2 grey levels apart in every cell.
 
     Returns (black level, half the white level's distance from it), both per cell, shaped as
     ``values``, and whether the edge explains the frame (one flag per print).
     """
-    frame, plain, plain_op, X, op, steps = _frame_fits(n, border_bits)
+    frame, plain, plain_op, X, op, steps, is_band = _frame_fits(n, border_bits)
     y = np.asarray(values, dtype=np.float64).reshape(len(values), -1)[:, frame]  # (Q, frame cells)
     misfit = np.sum(np.square(y - (y @ plain_op.T) @ plain.T), axis=1)
     coef = np.einsum("sik,qk->qsi", op, y)  # every step at once, (Q, S, 4)
     left = np.sum(np.square(np.einsum("ski,qsi->qsk", X, coef) - y[:, None, :]), axis=2)
+    left[is_band[None, :] & ~band_is_light(coef[..., 2], coef[..., 3])] = np.inf
     best = np.argmin(left, axis=1)
     rows = np.arange(len(y))
     a, b, c, g = coef[rows, best].T[..., None]

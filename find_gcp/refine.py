@@ -37,6 +37,18 @@ there is (``bench/detect_strata.py`` prints that stratum apart): a band of shade
 edges, a stone on the quiet zone as well, a burnt grey print in the shade, or a grey print
 fading into grey soil there.
 
+A pole's or a person's shadow narrower than the print crosses it as a band of shade, two
+parallel edges, of which one edge explains half: on the strata bench the worst cell of such a
+print stayed at 0.23-0.39 of the contrast, over the bar. So a print of 16 px or more (not of a
+spot-like id) still over its bar after the one edge, within :data:`LARGE_REALIGN_REACH` of it,
+is judged in a band too (:func:`_judged_in_band`, :data:`COARSE_BANDS`), and one the band
+brings under its bars is placed with the band taken out of the photo. A band must darken (or
+lighten) the black level and the contrast alike, as light does (:func:`band_is_light`): glare
+on a burnt print leaves a stripe of darker black with more contrast that a band would otherwise
+explain. On the strata bench (3x3, OpenCV 5.1) the bands, with the frames' bands of
+``detect.frame_light``, found 13 more markers on seeds 1-5 (800 photos), false reads unchanged;
+without :data:`BAND_CLEARANCE` one look-alike more read as an id.
+
 A stone lying on the quiet zone is not in the template and would pull the fit towards itself.
 After the first alignment the pixels of the quiet-zone strip that disagree with the template by
 more than :data:`OUTLIER` of the contrast are masked out and the alignment is repeated.
@@ -237,6 +249,61 @@ def shadow_steps(h: int, w: int, n_cells: float) -> np.ndarray:
     return _step_images(h, w, n_cells, COARSE_STEPS)
 
 
+#: a band of shade (a pole's or a person's shadow) across the template: (direction in degrees,
+#: offset of its middle from the template's centre and its width, both fractions of the
+#: template's width, softness of its two edges in cells)
+Band = Tuple[float, float, float, float]
+#: the bands a large print still over its bar after one edge is judged in, and a frame is
+#: fitted with (``detect.frame_light``): every 7.5 degrees, middles 0.05 apart, widths of about
+#: 0.8 to 3.3 cells of a 3x3 print's template, a cell soft. A narrow band is fitted only by a
+#: band within a few degrees of its direction: 9 degrees off, a 58 px print's worst cell 0.32
+#: in the best band against 0.10
+COARSE_BANDS: Tuple[Band, ...] = tuple((float(a), float(o), 1.0, float(wd)) for a in np.arange(0, 180, 7.5)
+                                       for o in np.linspace(-0.45, 0.45, 19) for wd in (0.12, 0.18, 0.25, 0.35, 0.5))
+#: the band that fits the whole print best is refined by these turns (degrees), shifts and
+#: changes of width (of the template's width), at the softnesses of STEP_SOFTNESS_CELLS
+BAND_TURNS_DEG = (-2.5, 0.0, 2.5)
+BAND_SHIFTS = (-0.025, 0.0, 0.025)
+BAND_WIDTH_SHIFTS = (-0.03, 0.0, 0.03)
+#: a print judged in a band must bring its worst cell under this share of its bar, or it keeps
+#: its misfits: the band is picked among thousands to fit, so it explains some of any misfit.
+#: On the strata bench (3x3 seeds 1-5, OpenCV 5.1) the 9 true markers it brought under their
+#: bar ended at 0.21-0.69 of it, one look-alike (27 px, dark with light blobs) at 0.98
+BAND_CLEARANCE = 0.8
+#: alignments of a print judged in a band, with the band taken out of the photo
+BAND_ROUNDS = 2
+#: bands fitted at once (memory: this many template-sized images)
+BAND_CHUNK = 512
+
+
+#: a band's fit is a shade only when it moves the black level and the contrast the same way:
+#: shade scales both (glare on a burnt print darkens the blacks next to the white cells less
+#: than elsewhere and leaves a stripe of darker black with more contrast, which a band would
+#: otherwise explain); a black level moved by less than this many grey levels is noise
+BAND_BLACK_NOISE = 2.0
+
+
+def band_is_light(black_shift: np.ndarray, contrast_shift: np.ndarray) -> np.ndarray:
+    """True where a band's fitted change of the black level and of the contrast inside it could
+    be light: the same sign, or a black level moved by at most :data:`BAND_BLACK_NOISE`."""
+    return (black_shift * contrast_shift >= 0) | (np.abs(black_shift) <= BAND_BLACK_NOISE)
+
+
+def band_images(h: int, w: int, n_cells: float, bands: Sequence[Band]) -> np.ndarray:
+    """The light of bands of shade (0 lit .. 1 shaded) over a template of ``n_cells`` across:
+    (len(bands), h * w), the step into the band minus the step out of it."""
+    angle, middle, soft, width = (np.array(v, dtype=np.float64)[:, None] for v in zip(*bands))
+    steps_in = _step_images(h, w, n_cells, tuple(zip(angle[:, 0], (middle - width / 2)[:, 0], soft[:, 0])))
+    steps_out = _step_images(h, w, n_cells, tuple(zip(angle[:, 0], (middle + width / 2)[:, 0], soft[:, 0])))
+    return steps_in - steps_out
+
+
+def _bands_near(band: Band) -> Tuple[Band, ...]:
+    angle, middle, _, width = band
+    return tuple((angle + da, middle + do, soft, max(width + dw, 0.05)) for da in BAND_TURNS_DEG
+                 for do in BAND_SHIFTS for soft in STEP_SOFTNESS_CELLS for dw in BAND_WIDTH_SHIFTS)
+
+
 def _steps_near(step: Step) -> Tuple[Step, ...]:
     angle, offset, _ = step
     return tuple((angle + da, offset + do, soft) for da in STEP_TURNS_DEG for do in STEP_SHIFTS
@@ -271,7 +338,12 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
     basis = (design if design is not None else _design(template))[0]
     tt, light = basis[:, 3], basis[:, :3].T  # the template (1 x it) and the light factors (3, h * w)
     n_cells = n + 2 * QUIET_CELLS
-    all_steps = shadow_steps(h, w, n_cells) if family is COARSE_STEPS else _step_images(h, w, n_cells, family)
+    if family is COARSE_STEPS:
+        all_steps = shadow_steps(h, w, n_cells)
+    elif len(family[0]) == 4:
+        all_steps = band_images(h, w, n_cells, family)
+    else:
+        all_steps = _step_images(h, w, n_cells, family)
     # Normal equations of [light (3), template x light (3), step, template x step] for every
     # step at once: the 6x6 block without the step is shared, the rest are matrix products.
     if use.all():  # the usual case: no copies
@@ -300,7 +372,12 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
         return (y[at] - model) / np.maximum(contrast, 1.0)
 
     # least squares' own sum of squares, y.y - coef.rhs: no residual image per step
-    fittest = int(np.argmin(float(y @ y) - np.einsum("sk,sk->s", coef, rhs)))
+    left = float(y @ y) - np.einsum("sk,sk->s", coef, rhs)
+    light_ok = band_is_light(coef[:, 6], coef[:, 7]) if len(family[0]) == 4 else np.ones(S, dtype=bool)
+    if not light_ok.any():
+        return math.inf, math.inf, None, None, None
+    left[~light_ok] = np.inf
+    fittest = int(np.argmin(left))
     if by_rms:
         best, worst = fittest, math.nan
     else:
@@ -311,6 +388,7 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
         full = counts >= 4
         # each step's worst data cell's mean squared misfit
         all_worst = ((np.square(residual(slice(None), inside)) @ onehot)[:, full] / counts[full]).max(axis=1)
+        all_worst[~light_ok] = np.inf
         best = int(np.argmin(all_worst))
         worst = float(all_worst[best])
     resid = residual(slice(best, best + 1), slice(None))
@@ -417,6 +495,12 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
                                 data_fraction, fraction = fine_cell, min(fraction, fine_fraction)
                     if _scraped_under(data_fraction, plain_cell, misfit_bar, large):
                         data_fraction = plain_cell  # not explained (SHADOW_CLEARANCE)
+            if (shadow and refined_edge and side >= LARGE_SHADOW_SIDE_PX and misfit_bar is not None
+                    and misfit_bar < data_fraction <= LARGE_REALIGN_REACH * misfit_bar
+                    and (residual_bar is None or fraction <= LARGE_REALIGN_REACH * residual_bar)):
+                W, correlation, data_fraction, fraction = _judged_in_band(
+                    crop, n, template, strip, src, W, keep, data, design, cell_px, correlation,
+                    (data_fraction, fraction), (misfit_bar, residual_bar), place)
             refined = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W).reshape(4, 2) + [c0, r0]
             return Alignment(refined, True, correlation, contrast, fraction, occluded, data_fraction)
     W0 = cv2.getPerspectiveTransform(src.astype(np.float32), local.astype(np.float32))
@@ -569,7 +653,18 @@ def _step_moved(step: Step, H: np.ndarray, shape: Tuple[int, int], n_cells: floa
             float(normal @ (q[2] - q[0])) * n_cells)
 
 
-def _unshaded(crop: np.ndarray, W: np.ndarray, coef: np.ndarray, step: Step, shape: Tuple[int, int],
+def _shade_at(step: Union[Step, Band], gx: np.ndarray, gy: np.ndarray, n_cells: float) -> np.ndarray:
+    """The shade (0 lit .. 1 shaded) of a step or a band at light-model coordinates ``gx``, ``gy``
+    (:func:`_light_coordinates`) of a template ``n_cells`` across."""
+    turn = math.radians(step[0])
+    across = math.cos(turn) * gx + math.sin(turn) * gy
+    if len(step) == 3:
+        return _ramp(across, step[1], step[2], n_cells)
+    _, middle, soft, width = step
+    return _ramp(across.copy(), middle - width / 2, soft, n_cells) - _ramp(across, middle + width / 2, soft, n_cells)
+
+
+def _unshaded(crop: np.ndarray, W: np.ndarray, coef: np.ndarray, step: Union[Step, Band], shape: Tuple[int, int],
               n_cells: float) -> np.ndarray:
     """``crop`` with a fitted shadow's edge taken out: the photo as the print would show it in
     the light without the step. ``coef`` and ``step`` are a fit of :func:`_shadow_explained` on
@@ -584,9 +679,7 @@ def _unshaded(crop: np.ndarray, W: np.ndarray, coef: np.ndarray, step: Step, sha
     at = cv2.perspectiveTransform(np.stack([cols, rows], axis=-1).reshape(-1, 1, 2), np.linalg.inv(W))
     at = at.reshape(crop.shape + (2,))
     gx, gy = _light_coordinates(at[..., 0], at[..., 1], h, w)
-    angle, offset, soft = step
-    turn = math.radians(angle)
-    s = _ramp(math.cos(turn) * gx + math.sin(turn) * gy, offset, soft, n_cells)
+    s = _shade_at(step, gx, gy, n_cells)
     black = coef[0] + coef[1] * gx + coef[2] * gy
     contrast = np.maximum(coef[3] + coef[4] * gx + coef[5] * gy, 1.0)
     # a fit that darkens the contrast past a quarter of itself is not a shadow to divide out
@@ -675,6 +768,50 @@ def _realign_in_shadow(fittest: Step, strip: np.ndarray, crop: np.ndarray, src: 
             if rms < best[0]:
                 best = (rms, Wk, correlation, seen, step, coef)
     return best[1], best[2], best[4]
+
+
+def _judged_in_band(crop: np.ndarray, n: int, template: np.ndarray, strip: np.ndarray, src: np.ndarray,
+                    W: np.ndarray, keep: Optional[np.ndarray], data: np.ndarray, design: Tuple[np.ndarray, np.ndarray],
+                    cell_px: float, correlation: float, current: Tuple[float, float],
+                    bars: Tuple[float, Optional[float]], place: bool) -> Tuple[np.ndarray, float, float, float]:
+    """(warp, correlation, worst data cell's misfit, RMS misfit) of a large print still over
+    its bar after one shadow's edge, judged in a band of shade instead (two parallel edges:
+    a pole's or a person's shadow, narrower than the print). ``current`` are the misfits so
+    far at ``W``; they are kept unless a band brings the worst cell under
+    :data:`BAND_CLEARANCE` of the misfit bar (``bars``: misfit, residual). The band that fits
+    the whole print best of :data:`COARSE_BANDS` is refined (:func:`_bands_near`) and the
+    misfits are measured in the refined band that leaves the smallest worst cell. A read that
+    then clears its bars is placed: aligned :data:`BAND_ROUNDS` times,
+    the plain template to the photo with the band taken out (:func:`_unshaded`), as in a
+    shadow's edge (:func:`_realign_in_shadow`)."""
+    unchanged = W, correlation, current[0], current[1]
+    fittest, rms = None, math.inf
+    for k in range(0, len(COARSE_BANDS), BAND_CHUNK):
+        _, chunk_rms, _, chunk_fittest, _ = _shadow_explained(crop, n, template, W, keep, data, design,
+                                                              COARSE_BANDS[k:k + BAND_CHUNK], by_rms=True)
+        if chunk_fittest is not None and chunk_rms < rms:
+            fittest, rms = chunk_fittest, chunk_rms
+    if fittest is None:
+        return unchanged
+    cell, fraction, seen, band, _ = _shadow_explained(crop, n, template, W, keep, data, design, _bands_near(fittest))
+    misfit_bar, residual_bar = bars
+    if seen is None or not cell <= BAND_CLEARANCE * misfit_bar:
+        return unchanged
+    fraction = min(current[1], fraction)
+    if place and (residual_bar is None or fraction <= residual_bar):
+        n_cells = n + 2 * QUIET_CELLS
+        for _ in range(BAND_ROUNDS):
+            _, _, _, band, coef = _shadow_explained(crop, n, template, W, keep, data, design, _bands_near(band),
+                                                    by_rms=True)
+            if band is None:
+                break
+            start = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W).reshape(4, 2)
+            run = _run_ecc(template, strip, _unshaded(crop, W, coef, band, template.shape, n_cells), src, start,
+                           cell_px, design)
+            if run is None:
+                break
+            W, correlation = run[0], run[1]
+    return W, correlation, cell, fraction
 
 
 def _completed(quad: np.ndarray, k: int) -> np.ndarray:

@@ -71,3 +71,26 @@ def print_beside_an_edge(seed: int, *, side: Tuple[float, float] = (45, 60)):
     view = render_marker_patch(side_px, centre, effects=Effects(blur_sigma=1.0, noise_sigma=2.0, shadows=(edge,)),
                                **drawn)
     return cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY), view.markers[0]
+
+
+def print_across_a_band(seed: int, *, side: Tuple[float, float] = (45, 60),
+                        width_cells: Tuple[float, float] = (1.0, 2.0), ids: Iterable[int] = range(32)):
+    """(grayscale 120x120 patch, truth marker): a grey 3x3 print (black 20, white 95, 2-cell
+    quiet zone) crossed by a band of shade (a pole's shadow) ``width_cells`` wide, its middle
+    within half a cell of the print's centre, at a random angle, darkness 0.4-0.55, edges 2-4 px
+    soft; blur 0.7 px, noise 2. Id, side, turn and band drawn at random (``seed``)."""
+    rng = np.random.default_rng(seed)
+    side_px, angle = float(rng.uniform(*side)), float(rng.uniform(0, 180))
+    cell = side_px / len(marker_cells("DICT_3X3_32", 0))
+    centre = (60.0 + rng.uniform(-0.5, 0.5), 60.0 + rng.uniform(-0.5, 0.5))
+    shift, turn = float(rng.uniform(-0.5, 0.5)) * cell, math.radians(angle)
+    band = Shadow(col=centre[0] - shift * math.sin(turn), row=centre[1] + shift * math.cos(turn), angle_deg=angle,
+                  darkness=float(rng.uniform(0.4, 0.55)), softness_px=float(rng.uniform(2, 4)),
+                  width_px=float(rng.uniform(*width_cells)) * cell)
+    ids = list(ids)
+    marker_id = ids[int(rng.integers(len(ids)))]
+    view = render_marker_patch(side_px, centre, size=(120, 120), marker_id=marker_id, dictionary="DICT_3X3_32",
+                               rotation_deg=float(rng.uniform(0, 360)), white=95.0, quiet_zone_cells=2.0,
+                               background="textured", seed=seed,
+                               effects=Effects(blur_sigma=0.7, noise_sigma=2.0, shadows=(band,)))
+    return cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY), view.markers[0]

@@ -10,7 +10,7 @@ from find_gcp.refine import align_marker
 from find_gcp.synthetic.effects import SUN_BURN, Effects
 from find_gcp.synthetic.scene import render_marker_patch
 
-from edge_prints import print_across_an_edge, print_beside_an_edge
+from edge_prints import print_across_a_band, print_across_an_edge, print_beside_an_edge
 
 
 def patch(side, centre, marker_id, *, white=235.0, quiet=1.0, burn=0.0, blur=0.7, rotation=21.0, tilt=(0.06, -0.04),
@@ -205,6 +205,36 @@ def _edge_through_print(k):
     # a half-plane's soft edge anywhere within 0.3 of the side from the centre, as on the strata bench
     return print_across_an_edge(100 + k, k, side=(20, 45), offset=0.3, darkness=(0.35, 0.55), softness=(2, 6),
                                 grey=k % 2 == 1)
+
+
+def _band_misfits_and_errors(count):
+    """(worst data cell's misfit, centre error px) of ``count`` large grey prints crossed by a
+    band of shade 1-2 cells wide, aligned from their true corners half a pixel off at the drone
+    preset's bar."""
+    ids = [i for i in range(32) if not spot_like("DICT_3X3_32", i)]  # spot-like ids get no refined shade
+    out = []
+    for k in range(count):
+        img, truth = print_across_a_band(k, ids=ids)
+        a = align_marker(img, jitter(truth.corners, 0.5, seed=1000 + k), marker_cells("DICT_3X3_32", truth.marker_id),
+                         misfit_bar=0.22)
+        assert a.refined
+        out.append((a.data_residual, float(np.hypot(*np.subtract(quad_centre(a.corners), truth.centre)))))
+    return np.array(out)
+
+
+def test_a_band_of_shade_across_a_large_print_is_judged_in_the_band(monkeypatch):
+    # a pole's shadow narrower than the print: one edge explains half of it, so the worst cell
+    # stayed over the bar (0.23-0.39 on these prints) and the read was dropped
+    from find_gcp import refine
+
+    banded = _band_misfits_and_errors(12)
+    # worst cells 0.04-0.17, centres 0.04 px RMS, at most 0.12 (OpenCV 5.1)
+    assert np.all(banded[:, 0] <= 0.22), banded
+    assert _rms(banded[:, 1]) < 0.08 and banded[:, 1].max() < 0.2, banded
+    monkeypatch.setattr(refine, "_judged_in_band", lambda *a: (a[5], a[10], *a[11]))  # one edge only
+    plain = _band_misfits_and_errors(12)
+    assert np.sum(plain[:, 0] > 0.22) >= 10, plain
+    assert _rms(plain[:, 1]) > 2 * _rms(banded[:, 1])
 
 
 def test_the_shadow_is_taken_out_of_the_photo_before_the_print_is_aligned_again(monkeypatch):

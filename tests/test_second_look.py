@@ -14,7 +14,7 @@ from find_gcp.second_look import _tried, read_quad, read_quads, reads_in_shadow
 from find_gcp.synthetic.effects import Effects
 from find_gcp.synthetic.scene import render_marker_patch
 
-from edge_prints import print_across_an_edge
+from edge_prints import print_across_a_band, print_across_an_edge
 
 SAMPLES = Path(__file__).resolve().parent.parent / "samples"
 
@@ -362,6 +362,29 @@ def test_a_print_across_a_shadows_edge_is_read_in_the_light_its_frame_shows():
         assert reads_in_shadow(unshaded, [quad], "DICT_3X3_32", 1)[0] is None
     # one threshold reads another id (3) or none (7) at 10 of the 24 (OpenCV 5.1 and 4.8)
     assert misread >= 6, misread
+
+
+def test_a_print_across_a_band_of_shade_is_read_in_the_light_its_frame_shows(monkeypatch):
+    # a pole's shadow narrower than the print: its two edges cross the frame, which no one edge
+    # explains, so without the bands (refine.COARSE_BANDS) the frame's light was not read at all
+    def reads(count=24):
+        right = 0
+        for k in range(count):
+            gray, truth = print_across_a_band(k, side=(16, 60))
+            quad = np.asarray(truth.corners, dtype=np.float64)
+            read = reads_in_shadow(gray, [quad], "DICT_3X3_32", 1)[0]
+            assert read is None or read[1] == truth.marker_id, (k, truth.marker_id, read)  # no wrong id
+            right += read is not None
+        return right
+
+    with_bands = reads()
+    assert with_bands >= 22, with_bands  # 24 of 24 (OpenCV 5.1)
+    detect._frame_fits.cache_clear()
+    try:
+        monkeypatch.setattr(detect, "band_images", lambda h, w, n_cells, bands: np.zeros((0, h * w)))
+        assert reads() <= with_bands - 12
+    finally:
+        detect._frame_fits.cache_clear()
 
 
 def test_markers_misread_across_a_shadows_edge_are_found(monkeypatch):
