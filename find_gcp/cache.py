@@ -53,8 +53,9 @@ logger = logging.getLogger(__name__)
 #: shadow fits that better; 23: a blob's squares the blurrier search does not take are not
 #: picked for it; 24: upsampled reads that hang on a half-light cell are treated alike on
 #: OpenCV 4.8 and 5.x: judged as read where the cell makes no rival id, else searched;
-#: 25: large reads judged in a band of shade, and frames fitted with bands)
-CACHE_VERSION = 25
+#: 25: large reads judged in a band of shade, and frames fitted with bands; 26: large grey
+#: prints in the shade outlined by the blob pass)
+CACHE_VERSION = 26
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]

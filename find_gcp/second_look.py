@@ -24,7 +24,8 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
    print's white cells lightens its black border, so the dark square OpenCV outlines shrinks;
 2. dark blobs that hold light holes (a marker's white cells) are found in one more threshold
    of the photo (:func:`marker_blobs`), whatever their outline; their outlines' long straight
-   runs give candidate quads (:func:`outline_quads`), which are read the same way;
+   runs give candidate quads (:func:`outline_quads`), which are read the same way. Large prints
+   need less contrast there (:data:`MIN_SHADED_CONTRAST`): a grey print in the shade;
 3. the small regions where ink meets paper and no marker has been found yet are cut out,
    upsampled 2x, packed into one mosaic and read by OpenCV's own detector
    (:func:`upsampled_reads`): a 9-16 px marker whose polygon did not come out as a quad at
@@ -320,7 +321,7 @@ HALF_MIN_PX = 12
 #: of 39-56 px with a stone on their quiet zone, none lost, no false read (the same at 7 and 13)
 QUARTER_MIN_PX = 10
 #: neighbourhood (half-resolution pixels) of the ink-meets-paper test that picks the regions of
-#: the full-resolution pass (the test itself is the blobs': MIN_BLOB_CONTRAST, MAX_INK_RATIO)
+#: the full-resolution pass (the test itself is the blobs': MIN_SHADED_CONTRAST, MAX_INK_RATIO)
 REGION_KERNEL = 7
 #: a hole must span at least this fraction of its blob (a 3x3 marker's cell is 1/5 of its side,
 #: and a stone can double the blob)
@@ -329,9 +330,18 @@ HOLE_FRACTION = 0.08
 MIN_SOLIDITY = 0.5
 #: a blob's box must hold ink and paper: its 5th and 90th percentiles at least this many grey
 #: levels apart, and the 5th at most this fraction of the 90th (black print reflects a fifth of
-#: what even a grey print does, in sun or shade alike; dark ground patches reflect half)
+#: what even a grey print does, in sun or shade alike; dark ground patches reflect half)...
 MIN_BLOB_CONTRAST = 45
 MAX_INK_RATIO = 0.35
+#: ...or, in the half- and quarter-resolution passes (prints of about 24 px and more), this
+#: many, which is also what the regions ask where ink meets paper (:func:`_print_regions`): in
+#: a shadow taking half the light a grey print's paper is 30-40 grey levels above its black, so
+#: at 45 a large grey print in the shade whose quad a stone on the quiet zone broke had no
+#: second look at all. On the strata bench (3x3 seeds 1-5, OpenCV 5.1) 9 more markers, false
+#: reads unchanged (seeds 1-3 the same at 25). At full resolution the floor stays: a blob there is
+#: the size of a small look-alike, and at 30 one more blob's square read as a false id in the
+#: blurrier search (DICT_4X4_100 seed 1)
+MIN_SHADED_CONTRAST = 30
 
 
 def marker_blobs(gray: np.ndarray, known: Sequence[np.ndarray] = (), half: Optional[np.ndarray] = None,
@@ -435,13 +445,13 @@ REGION_PAD = BLOB_WINDOW_PX + 4
 def _print_regions(half: np.ndarray) -> List[Box]:
     """Full-resolution boxes (c0, r0, c1, r1) around every place where ink meets paper, found at
     half resolution: the neighbourhood's darkest pixel is at most :data:`MAX_INK_RATIO` of its
-    brightest, and they are :data:`MIN_BLOB_CONTRAST` apart. Most ground has neither, so the
+    brightest, and they are :data:`MIN_SHADED_CONTRAST` apart. Most ground has neither, so the
     blob passes run on a small part of a survey photo (on 20 MP photos the half-resolution pass
     over the whole photo cost a third of OpenCV's detection)."""
     kernel = np.ones((REGION_KERNEL, REGION_KERNEL), np.uint8)
     lo, hi = cv2.erode(half, kernel), cv2.dilate(half, kernel)
     # OpenCV's own element-wise operations: numpy's would cost more than the pass they save
-    contrast = cv2.compare(cv2.subtract(hi, lo), MIN_BLOB_CONTRAST, cv2.CMP_GE)
+    contrast = cv2.compare(cv2.subtract(hi, lo), MIN_SHADED_CONTRAST, cv2.CMP_GE)
     ink = cv2.compare(lo, cv2.convertScaleAbs(hi, alpha=MAX_INK_RATIO), cv2.CMP_LE)
     contours, _ = cv2.findContours(cv2.bitwise_and(contrast, ink), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     height, width = 2 * half.shape[0], 2 * half.shape[1]
@@ -489,7 +499,7 @@ def _blobs(gray: np.ndarray, scale: float, min_px: float) -> List[np.ndarray]:
         box = gray[y:y + h, x:x + w].reshape(-1)
         k5, k90 = (box.size - 1) * 5 // 100, (box.size - 1) * 90 // 100
         ink, paper = (float(v) for v in np.partition(box, (k5, k90))[[k5, k90]])
-        if paper - ink < MIN_BLOB_CONTRAST or ink > MAX_INK_RATIO * paper:
+        if paper - ink < (MIN_BLOB_CONTRAST if scale == 1 else MIN_SHADED_CONTRAST) or ink > MAX_INK_RATIO * paper:
             continue
         kept.append(outer.reshape(-1, 2).astype(np.float64))
     return kept

@@ -11,7 +11,7 @@ from find_gcp.detect import Detector, build_config
 from find_gcp.images import read_gray
 from find_gcp import detect, refine, second_look
 from find_gcp.second_look import _tried, read_quad, read_quads, reads_in_shadow
-from find_gcp.synthetic.effects import Effects
+from find_gcp.synthetic.effects import Effects, Shadow
 from find_gcp.synthetic.scene import render_marker_patch
 
 from edge_prints import print_across_a_band, print_across_an_edge
@@ -117,12 +117,14 @@ def test_sample_flight_every_visible_marker_found_only_with_the_second_look(samp
 
 
 def _scene(seed, *, stones=False, lookalikes=0, n_markers=6, side_px=(22, 34), blur_sigma=0.6, grey_prints=True,
-           sun_burn=0.0, big_stones=False, dictionary="DICT_3X3_32", foreign=("DICT_4X4_50", "DICT_5X5_50")):
+           sun_burn=0.0, big_stones=False, dictionary="DICT_3X3_32", foreign=("DICT_4X4_50", "DICT_5X5_50"),
+           shade=0.0):
     """A nadir photo of grey and white markers, ids 0.. (white only without ``grey_prints``),
     optionally stones on their quiet zones and look-alikes of every kind on the ground (the
     "foreign" ones markers of the ``foreign`` dictionaries: leave out any that shares the survey's codes).
     ``big_stones``: each stone dark and 2.4 cells in radius, out across the quiet zone from the
-    middle of one edge and a tenth of a cell into the black border, like the strata bench's."""
+    middle of one edge and a tenth of a cell into the black border, like the strata bench's.
+    ``shade``: the whole photo in a shadow taking this share of the light."""
     from find_gcp.synthetic.camera import Camera
     from find_gcp.synthetic.clutter import LOOKALIKE_KINDS, Stone, random_lookalike
     from find_gcp.synthetic.markers import MarkerSpec
@@ -156,7 +158,8 @@ def _scene(seed, *, stones=False, lookalikes=0, n_markers=6, side_px=(22, 34), b
         fakes.append(random_lookalike(rng, x, y, float(rng.uniform(*side_px)) * gsd,
                                       kind=LOOKALIKE_KINDS[k % len(LOOKALIKE_KINDS)], foreign=foreign))
     view = render_view(cam, specs, seed=seed, occluders=occluders, lookalikes=fakes,
-                       effects=Effects(blur_sigma=blur_sigma, noise_sigma=2.0, jpeg_quality=90, sun_burn=sun_burn))
+                       effects=Effects(blur_sigma=blur_sigma, noise_sigma=2.0, jpeg_quality=90, sun_burn=sun_burn,
+                                       shadows=(Shadow(0.0, -1e4, 0.0, darkness=shade),) if shade else ()))
     return cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY), view
 
 
@@ -180,6 +183,27 @@ def test_stones_on_the_quiet_zone_do_not_hide_markers():
         missed_plain += len(view.visible_markers()) - len(_matches(plain.detect(gray).detections, view)[0])
     assert found == total, (found, total)
     assert missed_plain >= 8  # the stones do break OpenCV's quads
+
+
+def test_grey_prints_in_the_shade_with_a_stone_on_the_quiet_zone_are_found(monkeypatch):
+    # in the shade a grey print's paper is 30-40 grey levels above its black: the blob pass and
+    # the regions it runs in once asked for 45, so a print whose quad the stone broke had no
+    # second look at all (second_look.MIN_SHADED_CONTRAST)
+    drone = Detector(build_config(dictionary=99))
+    scenes = [_scene(seed, stones=True, big_stones=True, shade=0.5, side_px=(30, 50)) for seed in range(1, 7)]
+
+    def found():
+        right = 0
+        for gray, view in scenes:
+            good, bad = _matches(drone.detect(gray).detections, view)
+            assert not bad, bad
+            right += len(good)
+        return right
+
+    now = found()
+    assert now >= 33, now  # 34 of 36 (half of them grey; OpenCV 5.1)
+    monkeypatch.setattr(second_look, "MIN_SHADED_CONTRAST", 45)
+    assert found() <= now - 2  # 31
 
 
 def test_burnt_white_prints_with_a_stone_across_the_quiet_zone_are_found_by_their_paper(monkeypatch):
