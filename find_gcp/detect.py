@@ -31,7 +31,7 @@ import numpy as np
 from . import dictionaries
 from .errors import ConfigError
 from .opencv_cells import Doubtful, has_strict_reading, split_doubtful
-from .refine import COARSE_BANDS, align_marker, band_images, band_is_light, shadow_steps
+from .refine import LARGE_SHADOW_SIDE_PX, align_marker, band_is_light, coarse_bands, shadow_steps
 from .template import PHOTO_BLUR_PX
 from .types import ImageResult, MarkerDetection, Problem
 
@@ -535,7 +535,7 @@ def _frame_fits(n: int, border_bits: int) -> Tuple[np.ndarray, ...]:
     e = colour.ravel()[frame]
     plain = np.stack([np.ones_like(e), e], axis=1)
     plain_op = np.linalg.pinv(plain)
-    bands = band_images(m, m, float(m), COARSE_BANDS)
+    bands = coarse_bands(m, m, float(m))
     steps = np.concatenate([shadow_steps(m, m, float(m)), bands])
     is_band = np.arange(len(steps)) >= len(steps) - len(bands)
     shade = steps[:, frame]  # (S, frame cells)
@@ -559,20 +559,22 @@ def frame_values(gray: np.ndarray, quads: Sequence[np.ndarray], n: int) -> np.nd
     return sample_cells_of(gray, rings, n + 2).reshape(len(quads), -1)
 
 
-def frame_light(values: np.ndarray, n: int, border_bits: int = 1) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+def frame_light(values: np.ndarray, n: int, border_bits: int = 1,
+                large: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The light a shadow's straight soft edge casts across prints, from their frames.
 
     One threshold for a whole print calls a white cell in the shade black. So the light is
     measured where the colours do not depend on the id: the frame, that is the black border
     cells and the ring of cells just outside them (quiet zone, white), ``values`` as
     :func:`frame_values` samples them (one row per print). Each of the alignment's shadow steps
-    (``refine.shadow_steps``) and bands of shade (``refine.COARSE_BANDS``: a pole's shadow
-    narrower than the print, whose two edges no one step explains; only those that move the
-    black level and the contrast alike, ``refine.band_is_light``) is fitted to the frame as a
-    black and a white level in the light and in the shade; the best one explains the frame when
-    it leaves at most
-    :data:`SHADOW_FRAME_RESIDUAL` of the frame's misfit without a step, and the two levels it
-    gives are more than 2 grey levels apart in every cell.
+    (``refine.shadow_steps``) is fitted to the frame as a black and a white level in the light
+    and in the shade, and on the prints flagged ``large`` (sides of ``refine.LARGE_SHADOW_SIDE_PX``
+    and more, as the bands are judged there) each band of shade too (``refine.COARSE_BANDS``: a
+    pole's shadow narrower than the print, whose two edges no one step explains; only those that
+    move the black level and the contrast alike, ``refine.band_is_light``). The best one
+    explains the frame when it leaves at most :data:`SHADOW_FRAME_RESIDUAL` of the frame's
+    misfit without a step, and the two levels it gives are more than 2 grey levels apart in
+    every cell.
 
     Returns (black level, half the white level's distance from it), both per cell, shaped as
     ``values``, and whether the edge explains the frame (one flag per print).
@@ -580,17 +582,50 @@ def frame_light(values: np.ndarray, n: int, border_bits: int = 1) -> Tuple[np.nd
     frame, plain, plain_op, X, op, steps, is_band = _frame_fits(n, border_bits)
     y = np.asarray(values, dtype=np.float64).reshape(len(values), -1)[:, frame]  # (Q, frame cells)
     misfit = np.sum(np.square(y - (y @ plain_op.T) @ plain.T), axis=1)
-    coef = np.einsum("sik,qk->qsi", op, y)  # every step at once, (Q, S, 4)
-    left = np.sum(np.square(np.einsum("ski,qsi->qsk", X, coef) - y[:, None, :]), axis=2)
-    left[is_band[None, :] & ~band_is_light(coef[..., 2], coef[..., 3])] = np.inf
-    best = np.argmin(left, axis=1)
+    k = int(np.count_nonzero(~is_band))  # the steps come first, then the bands
+    coef = np.einsum("sik,qk->qsi", op[:k], y)  # every step at once, (Q, S, 4)
+    left = np.sum(np.square(np.einsum("ski,qsi->qsk", X[:k], coef) - y[:, None, :]), axis=2)
     rows = np.arange(len(y))
-    a, b, c, g = coef[rows, best].T[..., None]
+    best = np.argmin(left, axis=1)
+    best_coef, best_left = coef[rows, best], left[rows, best]
+    banded = np.flatnonzero(large) if large is not None else np.zeros(0, dtype=int)
+    band_op, band_design = _band_fits(n, border_bits)
+    for at in range(0, len(banded), FRAME_BAND_CHUNK):
+        q = banded[at:at + FRAME_BAND_CHUNK]
+        # thousands of bands: matrix products, and least squares' own sum of squares (y.y - c.X'y)
+        band_coef = (y[q] @ band_op).reshape(len(q), -1, 4)  # (prints, bands, 4)
+        band_left = np.sum(np.square(y[q]), axis=1)[:, None] - np.einsum(
+            "qsi,qsi->qs", band_coef, (y[q] @ band_design).reshape(len(q), -1, 4))
+        band_left[~band_is_light(band_coef[..., 2], band_coef[..., 3])] = np.inf
+        fits = np.argmin(band_left, axis=1)
+        fitted = band_left[np.arange(len(q)), fits]
+        better = fitted < best_left[q]  # a band only where it fits better than every step
+        q, fits = q[better], fits[better]
+        best[q], best_left[q] = k + fits, fitted[better]
+        best_coef[q] = band_coef[better, fits]
+    a, b, c, g = best_coef.T[..., None]
     step = steps[best]
     black = a + c * step
     half = (b + g * step) / 2
-    explained = (left[rows, best] <= SHADOW_FRAME_RESIDUAL * misfit) & np.all(half > 1.0, axis=1)
+    explained = (best_left <= SHADOW_FRAME_RESIDUAL * misfit) & np.all(half > 1.0, axis=1)
     return black, half, explained
+
+
+#: prints whose frames are fitted with every band at once in :func:`frame_light` (memory: this
+#: many x 2280 bands x 4 coefficients, twice)
+FRAME_BAND_CHUNK = 256
+
+
+@lru_cache(maxsize=16)
+def _band_fits(n: int, border_bits: int) -> Tuple[np.ndarray, np.ndarray]:
+    """The bands' least-squares operators and designs of :func:`_frame_fits` laid out for one
+    matrix product each: (frame cells, bands x 4), read-only."""
+    _, _, _, X, op, _, is_band = _frame_fits(n, border_bits)
+    out = (np.ascontiguousarray(op[is_band].transpose(2, 0, 1).reshape(op.shape[2], -1)),
+           np.ascontiguousarray(X[is_band].transpose(1, 0, 2).reshape(X.shape[1], -1)))
+    for a in out:
+        a.setflags(write=False)
+    return out
 
 
 def margin_in_shadow(gray: np.ndarray, corners: np.ndarray, expected: np.ndarray, border_bits: int = 1) -> float:
@@ -601,7 +636,8 @@ def margin_in_shadow(gray: np.ndarray, corners: np.ndarray, expected: np.ndarray
     """
     n = expected.shape[0]
     values = frame_values(gray, [corners], n)
-    black, half, explained = frame_light(values, n, border_bits)
+    black, half, explained = frame_light(values, n, border_bits,
+                                         np.array([mean_side(corners) >= LARGE_SHADOW_SIDE_PX]))
     if not explained[0]:
         return 0.0
     m = n + 2

@@ -47,7 +47,12 @@ lighten) the black level and the contrast alike, as light does (:func:`band_is_l
 on a burnt print leaves a stripe of darker black with more contrast that a band would otherwise
 explain. On the strata bench (3x3, OpenCV 5.1) the bands, with the frames' bands of
 ``detect.frame_light``, found 13 more markers on seeds 1-5 (800 photos), false reads unchanged;
-without :data:`BAND_CLEARANCE` one look-alike more read as an id.
+without :data:`BAND_CLEARANCE` one look-alike more read as an id. Fitted on the frames of
+prints of 16 px and more alone, and searched on the template at 4 px per cell, they found 3
+fewer of the 22 that they and the blob pass's lower contrast for large prints in the shade
+found together, in a third of the time: 12-14 % more CPU on the bench's dense photos in all
+(paired runs, seed 1: 19.7 / 19.8 s against 22.1 / 22.6 s), a little over half of it here
+(:func:`_judged_in_band`, 25 ms a judgement, a judgement every other photo there).
 
 A stone lying on the quiet zone is not in the template and would pull the fit towards itself.
 After the first alignment the pixels of the quiet-zone strip that disagree with the template by
@@ -272,8 +277,6 @@ BAND_WIDTH_SHIFTS = (-0.03, 0.0, 0.03)
 BAND_CLEARANCE = 0.8
 #: alignments of a print judged in a band, with the band taken out of the photo
 BAND_ROUNDS = 2
-#: bands fitted at once (memory: this many template-sized images)
-BAND_CHUNK = 512
 
 
 #: a band's fit is a shade only when it moves the black level and the contrast the same way:
@@ -296,6 +299,16 @@ def band_images(h: int, w: int, n_cells: float, bands: Sequence[Band]) -> np.nda
     steps_in = _step_images(h, w, n_cells, tuple(zip(angle[:, 0], (middle - width / 2)[:, 0], soft[:, 0])))
     steps_out = _step_images(h, w, n_cells, tuple(zip(angle[:, 0], (middle + width / 2)[:, 0], soft[:, 0])))
     return steps_in - steps_out
+
+
+@lru_cache(maxsize=8)
+def coarse_bands(h: int, w: int, n_cells: float) -> np.ndarray:
+    """:func:`band_images` of :data:`COARSE_BANDS` (read-only, cached: they are fitted on the
+    templates at :data:`~find_gcp.template.MIN_PX_PER_CELL`, one size per dictionary, and on
+    frames)."""
+    out = band_images(h, w, n_cells, COARSE_BANDS)
+    out.setflags(write=False)
+    return out
 
 
 def _bands_near(band: Band) -> Tuple[Band, ...]:
@@ -340,6 +353,8 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
     n_cells = n + 2 * QUIET_CELLS
     if family is COARSE_STEPS:
         all_steps = shadow_steps(h, w, n_cells)
+    elif family is COARSE_BANDS:
+        all_steps = coarse_bands(h, w, n_cells)
     elif len(family[0]) == 4:
         all_steps = band_images(h, w, n_cells, family)
     else:
@@ -498,9 +513,11 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
             if (shadow and refined_edge and side >= LARGE_SHADOW_SIDE_PX and misfit_bar is not None
                     and misfit_bar < data_fraction <= LARGE_REALIGN_REACH * misfit_bar
                     and (residual_bar is None or fraction <= LARGE_REALIGN_REACH * residual_bar)):
+                coarse = _template(np.ascontiguousarray(cells, dtype=bool).tobytes(), n, MIN_PX_PER_CELL,
+                                   blur_key(blur_px, MIN_PX_PER_CELL, cell_px), border_bits)
                 W, correlation, data_fraction, fraction = _judged_in_band(
                     crop, n, template, strip, src, W, keep, data, design, cell_px, correlation,
-                    (data_fraction, fraction), (misfit_bar, residual_bar), place)
+                    (data_fraction, fraction), (misfit_bar, residual_bar), place, coarse)
             refined = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W).reshape(4, 2) + [c0, r0]
             return Alignment(refined, True, correlation, contrast, fraction, occluded, data_fraction)
     W0 = cv2.getPerspectiveTransform(src.astype(np.float32), local.astype(np.float32))
@@ -773,24 +790,27 @@ def _realign_in_shadow(fittest: Step, strip: np.ndarray, crop: np.ndarray, src: 
 def _judged_in_band(crop: np.ndarray, n: int, template: np.ndarray, strip: np.ndarray, src: np.ndarray,
                     W: np.ndarray, keep: Optional[np.ndarray], data: np.ndarray, design: Tuple[np.ndarray, np.ndarray],
                     cell_px: float, correlation: float, current: Tuple[float, float],
-                    bars: Tuple[float, Optional[float]], place: bool) -> Tuple[np.ndarray, float, float, float]:
+                    bars: Tuple[float, Optional[float]], place: bool,
+                    coarse: Tuple[np.ndarray, np.ndarray, np.ndarray, Tuple[np.ndarray, np.ndarray]],
+                    ) -> Tuple[np.ndarray, float, float, float]:
     """(warp, correlation, worst data cell's misfit, RMS misfit) of a large print still over
     its bar after one shadow's edge, judged in a band of shade instead (two parallel edges:
     a pole's or a person's shadow, narrower than the print). ``current`` are the misfits so
     far at ``W``; they are kept unless a band brings the worst cell under
     :data:`BAND_CLEARANCE` of the misfit bar (``bars``: misfit, residual). The band that fits
-    the whole print best of :data:`COARSE_BANDS` is refined (:func:`_bands_near`) and the
-    misfits are measured in the refined band that leaves the smallest worst cell. A read that
+    the whole print best of :data:`COARSE_BANDS` (found on ``coarse``, the marker's
+    :func:`_template` at :data:`MIN_PX_PER_CELL`, whose band images are cached: the thousands of
+    bands are most of the cost) is refined (:func:`_bands_near`) and the misfits are measured in
+    the refined band that leaves the smallest worst cell. A read that
     then clears its bars is placed: aligned :data:`BAND_ROUNDS` times,
     the plain template to the photo with the band taken out (:func:`_unshaded`), as in a
     shadow's edge (:func:`_realign_in_shadow`)."""
     unchanged = W, correlation, current[0], current[1]
-    fittest, rms = None, math.inf
-    for k in range(0, len(COARSE_BANDS), BAND_CHUNK):
-        _, chunk_rms, _, chunk_fittest, _ = _shadow_explained(crop, n, template, W, keep, data, design,
-                                                              COARSE_BANDS[k:k + BAND_CHUNK], by_rms=True)
-        if chunk_fittest is not None and chunk_rms < rms:
-            fittest, rms = chunk_fittest, chunk_rms
+    small, _, small_data, small_design = coarse
+    to_template = cv2.getPerspectiveTransform(square_in_template(n, MIN_PX_PER_CELL).astype(np.float32),
+                                              src.astype(np.float32))  # the coarse template's frame -> this one's
+    fittest = _shadow_explained(crop, n, small, W @ to_template, None, small_data, small_design, COARSE_BANDS,
+                                by_rms=True)[3]
     if fittest is None:
         return unchanged
     cell, fraction, seen, band, _ = _shadow_explained(crop, n, template, W, keep, data, design, _bands_near(fittest))

@@ -79,6 +79,7 @@ import numpy as np
 from . import dictionaries
 from .detect import clockwise, frame_light, frame_values, mean_side, sample_cells_of
 from .opencv_cells import Doubtful
+from .refine import LARGE_SHADOW_SIDE_PX
 from .search import BLURRED_MIN_SIDE_PX, blurred_search_runs, likeliest_square, search_blurred, search_outline, search_square
 from .types import MarkerDetection
 
@@ -147,7 +148,8 @@ def reads_in_shadow(gray: np.ndarray, quads: Sequence[np.ndarray], dictionary: s
     q = clockwise(np.asarray(quads, dtype=np.float64).reshape(-1, 4, 2))
     n = _marker_size(dictionary) + 2 * border_bits
     values = frame_values(gray, q, n)
-    black, half, explained = frame_light(values, n, border_bits)
+    black, half, explained = frame_light(values, n, border_bits,
+                                         np.array([mean_side(quad) >= LARGE_SHADOW_SIDE_PX for quad in q]))
     light = (values > black + half).reshape(len(q), n + 2, n + 2)[:, 1:-1, 1:-1]  # the marker's cells
     return _decoded(light, q, dictionary, border_bits, explained)[0]
 

@@ -405,7 +405,7 @@ def test_a_print_across_a_band_of_shade_is_read_in_the_light_its_frame_shows(mon
     assert with_bands >= 22, with_bands  # 24 of 24 (OpenCV 5.1)
     detect._frame_fits.cache_clear()
     try:
-        monkeypatch.setattr(detect, "band_images", lambda h, w, n_cells, bands: np.zeros((0, h * w)))
+        monkeypatch.setattr(detect, "coarse_bands", lambda h, w, n_cells: np.zeros((0, h * w)))
         assert reads() <= with_bands - 12
     finally:
         detect._frame_fits.cache_clear()
