@@ -54,8 +54,9 @@ logger = logging.getLogger(__name__)
 #: picked for it; 24: upsampled reads that hang on a half-light cell are treated alike on
 #: OpenCV 4.8 and 5.x: judged as read where the cell makes no rival id, else searched;
 #: 25: large reads judged in a band of shade, and frames fitted with bands; 26: large grey
-#: prints in the shade outlined by the blob pass)
-CACHE_VERSION = 26
+#: prints in the shade outlined by the blob pass; 27: bands fitted on the frames of prints of
+#: 16 px and more alone, the band search on the template at 4 px per cell)
+CACHE_VERSION = 27
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]

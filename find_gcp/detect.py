@@ -524,8 +524,9 @@ def _frame_fits(n: int, border_bits: int) -> Tuple[np.ndarray, ...]:
     with a ring of cells outside them (``n + 2`` across), read-only: the frame cells (the black
     border and the ring, whose colours do not depend on the id) as a mask, their colours (1 =
     white), the plain fit's design (one black and one white level) and its least-squares
-    operator, each shadow step's design of [1, white, shade, white x shade] over the frame and
-    its operator, and the steps over all the cells."""
+    operator, each shadow step's and band's design of [1, white, shade, white x shade] over the
+    frame and its operator, the steps and bands over all the cells, which of them are bands, and
+    the bands' operators and designs laid out for one matrix product each."""
     m = n + 2
     frame = np.ones((m, m), dtype=bool)
     frame[1 + border_bits:m - 1 - border_bits, 1 + border_bits:m - 1 - border_bits] = False
@@ -542,7 +543,10 @@ def _frame_fits(n: int, border_bits: int) -> Tuple[np.ndarray, ...]:
     X = np.stack([np.broadcast_to(plain[:, 0], shade.shape), np.broadcast_to(e, shade.shape), shade, shade * e], axis=-1)
     XtX = np.einsum("ski,skj->sij", X, X) + 1e-9 * np.eye(4)
     op = np.linalg.solve(XtX, X.transpose(0, 2, 1))  # (S, 4, frame cells)
-    out = (frame, plain, plain_op, X, op, steps, is_band)
+    # the bands' operators and designs laid out for one matrix product each: (frame cells, bands x 4)
+    band_op = np.ascontiguousarray(op[is_band].transpose(2, 0, 1).reshape(op.shape[2], -1))
+    band_design = np.ascontiguousarray(X[is_band].transpose(1, 0, 2).reshape(X.shape[1], -1))
+    out = (frame, plain, plain_op, X, op, steps, is_band, band_op, band_design)
     for a in out:
         a.setflags(write=False)
     return out
@@ -579,7 +583,7 @@ def frame_light(values: np.ndarray, n: int, border_bits: int = 1,
     Returns (black level, half the white level's distance from it), both per cell, shaped as
     ``values``, and whether the edge explains the frame (one flag per print).
     """
-    frame, plain, plain_op, X, op, steps, is_band = _frame_fits(n, border_bits)
+    frame, plain, plain_op, X, op, steps, is_band, band_op, band_design = _frame_fits(n, border_bits)
     y = np.asarray(values, dtype=np.float64).reshape(len(values), -1)[:, frame]  # (Q, frame cells)
     misfit = np.sum(np.square(y - (y @ plain_op.T) @ plain.T), axis=1)
     k = int(np.count_nonzero(~is_band))  # the steps come first, then the bands
@@ -589,7 +593,8 @@ def frame_light(values: np.ndarray, n: int, border_bits: int = 1,
     best = np.argmin(left, axis=1)
     best_coef, best_left = coef[rows, best], left[rows, best]
     banded = np.flatnonzero(large) if large is not None else np.zeros(0, dtype=int)
-    band_op, band_design = _band_fits(n, border_bits)
+    if not band_op.shape[1]:
+        banded = banded[:0]
     for at in range(0, len(banded), FRAME_BAND_CHUNK):
         q = banded[at:at + FRAME_BAND_CHUNK]
         # thousands of bands: matrix products, and least squares' own sum of squares (y.y - c.X'y)
@@ -614,18 +619,6 @@ def frame_light(values: np.ndarray, n: int, border_bits: int = 1,
 #: prints whose frames are fitted with every band at once in :func:`frame_light` (memory: this
 #: many x 2280 bands x 4 coefficients, twice)
 FRAME_BAND_CHUNK = 256
-
-
-@lru_cache(maxsize=16)
-def _band_fits(n: int, border_bits: int) -> Tuple[np.ndarray, np.ndarray]:
-    """The bands' least-squares operators and designs of :func:`_frame_fits` laid out for one
-    matrix product each: (frame cells, bands x 4), read-only."""
-    _, _, _, X, op, _, is_band = _frame_fits(n, border_bits)
-    out = (np.ascontiguousarray(op[is_band].transpose(2, 0, 1).reshape(op.shape[2], -1)),
-           np.ascontiguousarray(X[is_band].transpose(1, 0, 2).reshape(X.shape[1], -1)))
-    for a in out:
-        a.setflags(write=False)
-    return out
 
 
 def margin_in_shadow(gray: np.ndarray, corners: np.ndarray, expected: np.ndarray, border_bits: int = 1) -> float:
