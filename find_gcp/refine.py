@@ -388,10 +388,12 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
 
     # least squares' own sum of squares, y.y - coef.rhs: no residual image per step
     left = float(y @ y) - np.einsum("sk,sk->s", coef, rhs)
-    light_ok = band_is_light(coef[:, 6], coef[:, 7]) if len(family[0]) == 4 else np.ones(S, dtype=bool)
-    if not light_ok.any():
-        return math.inf, math.inf, None, None, None
-    left[~light_ok] = np.inf
+    dark = None  # bands that could not be light (band_is_light), never picked
+    if len(family[0]) == 4:
+        dark = ~band_is_light(coef[:, 6], coef[:, 7])
+        if dark.all():
+            return math.inf, math.inf, None, None, None
+        left[dark] = np.inf
     fittest = int(np.argmin(left))
     if by_rms:
         best, worst = fittest, math.nan
@@ -403,7 +405,8 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
         full = counts >= 4
         # each step's worst data cell's mean squared misfit
         all_worst = ((np.square(residual(slice(None), inside)) @ onehot)[:, full] / counts[full]).max(axis=1)
-        all_worst[~light_ok] = np.inf
+        if dark is not None:
+            all_worst[dark] = np.inf
         best = int(np.argmin(all_worst))
         worst = float(all_worst[best])
     resid = residual(slice(best, best + 1), slice(None))

@@ -57,9 +57,9 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
    one threshold, so a white cell in the shade reads black (in the 3x3 set, often as another id)
    or the bits match none. On the strata bench (OpenCV 5.1) 34 more markers on 3x3 seeds 1-5
    (800 photos), 35 more on DICT_4X4_100 seeds 1-3, false reads unchanged (5 and 21); about
-   4 % more time on the dense photos (paired runs: 18.3 / 16.5 s against 18.5 / 17.4 s). A
-   band of shade (a pole's shadow narrower than the print, two edges) is read in its light the
-   same way (``refine.COARSE_BANDS``).
+   4 % more time on the dense photos (paired runs: 18.3 / 16.5 s against 18.5 / 17.4 s). On
+   quads of 16 px and more a band of shade (a pole's shadow narrower than the print, two edges)
+   is read in its light the same way (``refine.COARSE_BANDS``).
 
 A read from the second look counts only when the marker's template then aligns to the photo
 (``find_gcp.refine``, with the stone masked out) with a residual of at most
