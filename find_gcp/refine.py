@@ -295,9 +295,8 @@ def band_is_light(black_shift: np.ndarray, contrast_shift: np.ndarray) -> np.nda
 def band_images(h: int, w: int, n_cells: float, bands: Sequence[Band]) -> np.ndarray:
     """The light of bands of shade (0 lit .. 1 shaded) over a template of ``n_cells`` across:
     (len(bands), h * w), the step into the band minus the step out of it."""
-    angle, middle, soft, width = (np.array(v, dtype=np.float64)[:, None] for v in zip(*bands))
-    steps_in = _step_images(h, w, n_cells, tuple(zip(angle[:, 0], (middle - width / 2)[:, 0], soft[:, 0])))
-    steps_out = _step_images(h, w, n_cells, tuple(zip(angle[:, 0], (middle + width / 2)[:, 0], soft[:, 0])))
+    steps_in = _step_images(h, w, n_cells, [(a, middle - width / 2, soft) for a, middle, soft, width in bands])
+    steps_out = _step_images(h, w, n_cells, [(a, middle + width / 2, soft) for a, middle, soft, width in bands])
     return steps_in - steps_out
 
 
