@@ -453,6 +453,8 @@ def clockwise(quads: np.ndarray) -> np.ndarray:
 #: sub-samples per cell along each axis; an even count, so none falls on a cell's middle line,
 #: where a printed centre cross runs (``find-gcp markers --cross``)
 _SUB = 4
+#: rows of one remap map (OpenCV asserts fewer than SHRT_MAX)
+_REMAP_MAX_ROWS = 32766
 
 
 @lru_cache(maxsize=64)
@@ -475,6 +477,8 @@ def sample_cells(gray: np.ndarray, corners: np.ndarray, cells: int, margin: floa
 
 def sample_cells_of(gray: np.ndarray, quads: Sequence[np.ndarray], cells: int, margin: float = 0.25) -> np.ndarray:
     """:func:`sample_cells` of many quads at once, (len(quads), cells, cells): one remap for all."""
+    if not len(quads):
+        return np.zeros((0, cells, cells))
     src = np.array([[0, 0], [cells, 0], [cells, cells], [0, cells]], dtype=np.float32)
     k = _SUB * cells
     grid = _cell_grid(cells, margin)
@@ -483,7 +487,11 @@ def sample_cells_of(gray: np.ndarray, quads: Sequence[np.ndarray], cells: int, m
         H = cv2.getPerspectiveTransform(src, np.asarray(corners, dtype=np.float32).reshape(4, 2))
         pts[i] = cv2.perspectiveTransform(grid, H).reshape(k * k, 2)
     pts = pts.reshape(len(quads) * k, k, 2)
-    vals = cv2.remap(gray, pts[..., 0], pts[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    # remap takes maps of fewer than SHRT_MAX rows: a cluttered 24 MP photo hands the second look
+    # over 1400 quads of a 4x4 dictionary at once (24 rows each)
+    rows = (_REMAP_MAX_ROWS // k) * k
+    vals = np.concatenate([cv2.remap(gray, part[..., 0], part[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+                           for part in (pts[i:i + rows] for i in range(0, len(pts), rows))])
     return vals.astype(np.float64).reshape(len(quads), cells, _SUB, cells, _SUB).mean(axis=(2, 4))
 
 

@@ -8,7 +8,8 @@ Two doors, one engine:
   ``find-gcp run`` and ``find-gcp detect`` both end here.
 
 One unreadable photo is a *problem* recorded in the result, never an exception that ends a run
-of 2,000 photos.
+of 2,000 photos; so is a photo whose detection fails (``DETECTION_FAILED``: a bug to report,
+logged with its traceback and left out of the resume cache, so the next run tries it again).
 
 Parallelism: a pool of worker processes (``find_gcp.workers``: the detector built once per
 worker in the initializer, at most ``2 x workers`` photos in flight, so memory does not grow
@@ -28,6 +29,8 @@ from collections import Counter, defaultdict
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
 
+import cv2
+
 from .detect import Detector, DetectorConfig, preset_config
 from .errors import ConfigError, ImageReadError
 from .images import discover_images, file_identity, read_gray, read_problem
@@ -40,6 +43,9 @@ if TYPE_CHECKING:  # pragma: no cover
     from .calibration.model import CameraModel
 
 logger = logging.getLogger(__name__)
+
+#: the problem kind of a photo whose detection raised (the photo was read)
+DETECTION_FAILED = "detection-failed"
 
 #: called after each image: (images done, images in total, that image's result)
 Progress = Callable[[int, int, ImageResult], None]
@@ -54,7 +60,14 @@ def process_image(path: str, detector: Detector) -> ImageResult:
     except ImageReadError as exc:
         logger.warning("%s", exc)
         return ImageResult(path=path, width=0, height=0, problems=(read_problem(path, exc),))
-    result = detector.detect(gray, image=path)
+    try:
+        result = detector.detect(gray, image=path)
+    except (cv2.error, ValueError, ArithmeticError, MemoryError) as exc:  # a bug or an odd photo: this photo only
+        logger.error("%s: detection failed", path, exc_info=True)
+        last = (str(exc).strip().splitlines() or [""])[-1]
+        message = f"detection failed ({type(exc).__name__}: {last}); please report it with the photo"
+        return ImageResult(path=path, width=int(gray.shape[1]), height=int(gray.shape[0]),
+                           problems=(Problem(path, message, DETECTION_FAILED),))
     for problem in result.problems:
         logger.warning("%s", problem)
     return result
@@ -123,8 +136,8 @@ def process_images(
 
     def done(result: ImageResult, ident) -> None:
         stats.processed += 1
-        if cache is not None and ident is not None:
-            cache.put(ident, result)
+        if cache is not None and ident is not None and not any(p.kind == DETECTION_FAILED for p in result.problems):
+            cache.put(ident, result)  # a failed detection is tried again on the next run
         results.append(result)
         if progress is not None:
             progress(len(results), total, result)

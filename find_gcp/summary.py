@@ -135,6 +135,8 @@ def format_summary(doc: Dict[str, Any], has_points: bool = True) -> List[str]:
     for p in others:
         if p["kind"] == "unexpected-size":
             lines.append(f"  check {p['source']}: {p['message']}")
+        elif p["kind"] == "detection-failed":
+            lines.append(f"  failed {p['source']}: {p['message']}")
         elif p["kind"] == "camera":
             lines.append(f"  {p['source']}: {p['message']}")
     return lines

@@ -88,6 +88,20 @@ def test_quad_centre_is_diagonal_intersection():
     assert np.allclose(quad_centre(p[:4]), p[4], atol=1e-9)
 
 
+def test_cells_of_more_quads_than_one_remap_takes_are_sampled_alike():
+    # a cluttered 24 MP photo handed the second look over 1400 quads of a 4x4 set at once: one
+    # remap of 24 rows each is past OpenCV's SHRT_MAX rows, and the read failed with cv2.error
+    rng = np.random.default_rng(4)
+    photo = cv2.GaussianBlur((rng.random((700, 900)) * 255).astype(np.uint8), (0, 0), 2)
+    quads = [np.array([[x, y], [x + 21, y + 2], [x + 19, y + 23], [x - 2, y + 21]], float)
+             for x, y in rng.random((1500, 2)) * [850, 650]]
+    together = detect.sample_cells_of(photo, quads, 6)
+    assert together.shape == (1500, 6, 6)
+    one_by_one = np.stack([detect.sample_cells(photo, q, 6) for q in quads])
+    assert np.array_equal(together, one_by_one)
+    assert detect.sample_cells_of(photo, [], 6).shape == (0, 6, 6)
+
+
 def test_score_drops_when_cells_are_ambiguous():
     clean = render_marker_patch(40, (50, 50), marker_id=5)
     d = detect_markers(clean.image).detections[0]

@@ -190,6 +190,40 @@ def test_vanished_file_is_a_problem_not_a_crash(flight, tmp_path):
     assert results[0].problems[0].kind == "unreadable" and "vanished" in results[0].problems[0].message
 
 
+def test_a_photo_whose_detection_fails_is_a_problem_the_next_run_tries_again(flight, tmp_path, monkeypatch, capsys):
+    # the second look once raised cv2.error on a cluttered 24 MP photo: that photo is reported,
+    # the rest of the run goes on, and the resume cache does not keep the failure
+    from find_gcp.detect import Detector
+
+    root, _ = flight
+    photos = sorted(str(p) for p in (root / "photos" / "day1").iterdir() if p.suffix.lower() == ".jpg")
+    real = Detector.detect
+
+    def flaky(self, gray, image=""):
+        if image == photos[2]:
+            raise cv2.error("OpenCV(5.1.0) remap: (-215:Assertion failed) dst.rows < SHRT_MAX")
+        return real(self, gray, image)
+
+    monkeypatch.setattr(Detector, "detect", flaky)
+    job = job_file(root, "photos", out=str(tmp_path / "out"))
+    assert main(["run", str(job), "-j", "1"]) == 0
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    failed = [p for p in summary["problems"] if p["kind"] == "detection-failed"]
+    assert [p["source"] for p in failed] == [photos[2]] and "error" in failed[0]["message"]
+    printed = capsys.readouterr()
+    assert f"failed {photos[2]}: detection failed" in printed.out + printed.err
+    detections = json.loads((tmp_path / "out" / "detections.json").read_text())
+    read = {i["path"]: i for i in detections["images"]}
+    assert set(read) == set(photos) and not read[photos[2]]["detections"]
+    assert all(read[p]["detections"] for p in photos if p != photos[2]), "every other photo was detected"
+
+    monkeypatch.setattr(Detector, "detect", real)
+    assert main(["run", str(job), "-j", "1", "-q"]) == 0
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert not [p for p in summary["problems"] if p["kind"] == "detection-failed"]
+    assert summary["images"]["from_cache"] == len(photos) - 1
+
+
 def test_crs_line_of_the_coordinate_file_reaches_the_odm_header(flight, tmp_path, capsys):
     root, _ = flight
     (tmp_path / "photos").symlink_to(root / "photos")
