@@ -24,6 +24,9 @@ any other id's does. So the paper outlines of prints that no marker explains are
    OpenCV outlined and no threshold read, and at the likeliest of a blob's unread quads
    (:func:`likeliest_square`; :mod:`find_gcp.second_look`).
 
+Squares with cells under :data:`SEARCH_MIN_CELL_PX` are not searched, and a kept read must
+show its pattern in its own cells (:data:`MIN_CELL_CONTRAST`).
+
 :func:`search_square` runs steps 1-4 at a black square given as such: the quad of an upsampled
 read that hangs on a half-light cell (``find_gcp.opencv_cells``), where the ratio test decides
 between the ids that cell could make.
@@ -83,6 +86,17 @@ BLURRED_MIN_DISTANCE = 3
 #: dense photos (paired runs on a machine whose speed varied by 20 % within the hour)
 BLURRED_MIN_SIDE_PX = 12.0
 BLURRED_RATIO_SHARE = 5 / 6
+#: no search on squares with cells under this (px): too small to show a pattern (a 3x3 print
+#: under 8 px). On Find-GCP's own 24 MP sample photo (samples/20191029_110429.jpg) the search
+#: read id 9 of the 3x3 set in 6 px of lettering on a poster, the one hypothesis of three that
+#: aligned, and at its corners its cells read no lighter where they should be white than where
+#: they should be black (a contrast of 0: :data:`MIN_CELL_CONTRAST`). The strata bench's
+#: smallest search reads are 8.8 px (3x3 seed 1)
+SEARCH_MIN_CELL_PX = 1.6
+#: ...and a read the search keeps must show its pattern in its cells: its white cells lighter
+#: than its black ones by more than this (grey levels, ``MarkerDetection.contrast`` at the final
+#: corners). The strata bench's true search reads show 23 and more (3x3 seed 1)
+MIN_CELL_CONTRAST = 2.0
 #: the quiet zone taken off a paper outline to start at the black square, cells: one, as on a
 #: white print (5 of 7 cells of a 3x3 marker); the alignment moves a corner up to a cell, which
 #: reaches a grey print's two
@@ -199,6 +213,9 @@ def search_square(gray: np.ndarray, square: np.ndarray, detector: "Detector",
     if not ratio or len(hypotheses(detector.config.dictionary, detector.border_bits)) < 2:
         return None  # no search, nothing to search, or no runner-up to beat
     square = clockwise(np.asarray(square, dtype=np.float64).reshape(4, 2))
+    n = hypotheses(detector.config.dictionary, detector.border_bits)[0][2].shape[0]
+    if not mean_side(square) >= SEARCH_MIN_CELL_PX * n:
+        return None
     d = _search(gray, square, detector, image, PHOTO_BLUR_PX, ratio)
     if d is None:
         d = search_blurred(gray, square, detector, image)
@@ -278,6 +295,10 @@ def _search(gray: np.ndarray, square: np.ndarray, detector: "Detector", image: s
     own = np.roll(a.corners, turn, axis=0)
     d = detector.measure(gray, own, marker_id, image, require_fit=MAX_FIT_RESIDUAL, check_margin=False,
                          blur_px=blur_px)
+    if d is not None and not d.contrast > MIN_CELL_CONTRAST:
+        logger.debug("%s: marker %d at (%.1f, %.1f) not kept by template search: its cells show a contrast of %.1f",
+                     image or "image", marker_id, d.col, d.row, d.contrast)
+        return None
     if d is not None:
         logger.debug("%s: marker %d at (%.1f, %.1f) found by template search (blur %.1f px): worst cell %.3f, "
                      "runner-up %.3f", image or "image", marker_id, d.col, d.row, blur_px, best, runner_up)

@@ -208,3 +208,38 @@ def test_the_blurrier_search_needs_a_runner_up_that_aligned(blurred_4x4, monkeyp
             assert d is not None and d.marker_id == m.marker_id
             monkeypatch.setattr(search, "align_marker", real)
     assert checked >= 5, checked
+
+
+def test_squares_too_small_to_show_a_pattern_are_not_searched(monkeypatch):
+    # Find-GCP's 24 MP sample photo: id 9 of the 3x3 set read in 6 px of lettering on a poster
+    calls = []
+    real = search._search
+    monkeypatch.setattr(search, "_search", lambda *a, **kw: calls.append(search.mean_side(a[1])) or real(*a, **kw))
+    gray = np.full((100, 100), 128, np.uint8)
+    drone = Detector(build_config(dictionary=99))
+    for side in (6.0, 7.9, 8.1, 10.0):  # a 3x3 print is 5 cells across: 1.6 px a cell is 8 px
+        square = 50 + np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], float) * side / 2
+        search.search_square(gray, square, drone)
+    assert [round(s, 1) for s in calls] == [8.1, 10.0]
+
+
+def test_a_search_read_whose_cells_show_no_pattern_is_not_kept(burnt, monkeypatch):
+    import dataclasses
+
+    drone = Detector(build_config(dictionary=99))
+    read = None
+    for gray, view in burnt:
+        for m in view.visible_markers():
+            d = search.search_square(gray, np.asarray(m.corners, dtype=np.float64), drone)
+            if d is not None and d.marker_id == m.marker_id:
+                read = (gray, m, d)
+                break
+        if read:
+            break
+    assert read is not None, "the search reads some burnt print at its true corners"
+    gray, m, d = read
+    assert d.contrast > search.MIN_CELL_CONTRAST
+    real = Detector.measure
+    monkeypatch.setattr(Detector, "measure", lambda self, *a, **kw: (lambda r: r and dataclasses.replace(r, contrast=0.0))(
+        real(self, *a, **kw)))
+    assert search.search_square(gray, np.asarray(m.corners, dtype=np.float64), drone) is None
