@@ -87,12 +87,13 @@ BLURRED_MIN_DISTANCE = 3
 BLURRED_MIN_SIDE_PX = 12.0
 BLURRED_RATIO_SHARE = 5 / 6
 #: no search on squares with cells under this (px): too small to show a pattern (a 3x3 print
-#: under 8 px). On Find-GCP's own 24 MP sample photo (samples/20191029_110429.jpg) the search
+#: under 7 px, a 4x4 one under 8.4). On Find-GCP's own 24 MP sample photo (samples/20191029_110429.jpg) the search
 #: read id 9 of the 3x3 set in 6 px of lettering on a poster, the one hypothesis of three that
 #: aligned, and at its corners its cells read no lighter where they should be white than where
 #: they should be black (a contrast of 0: :data:`MIN_CELL_CONTRAST`). The strata bench's
-#: smallest search reads are 8.8 px (3x3 seed 1)
-SEARCH_MIN_CELL_PX = 1.6
+#: smallest search reads are 8.8 px on 3x3 seed 1 (1.8 px a cell) and 9 px on DICT_4X4_100 seed
+#: 1 (1.5 px a cell: at 1.6, 10 fewer markers)
+SEARCH_MIN_CELL_PX = 1.4
 #: ...and a read the search keeps must show its pattern in its cells: its white cells lighter
 #: than its black ones by more than this (grey levels, ``MarkerDetection.contrast`` at the final
 #: corners). The strata bench's true search reads show 23 and more (3x3 seed 1)

@@ -217,10 +217,10 @@ def test_squares_too_small_to_show_a_pattern_are_not_searched(monkeypatch):
     monkeypatch.setattr(search, "_search", lambda *a, **kw: calls.append(search.mean_side(a[1])) or real(*a, **kw))
     gray = np.full((100, 100), 128, np.uint8)
     drone = Detector(build_config(dictionary=99))
-    for side in (6.0, 7.9, 8.1, 10.0):  # a 3x3 print is 5 cells across: 1.6 px a cell is 8 px
+    for side in (6.0, 6.9, 7.1, 10.0):  # a 3x3 print is 5 cells across: 1.4 px a cell is 7 px
         square = 50 + np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], float) * side / 2
         search.search_square(gray, square, drone)
-    assert [round(s, 1) for s in calls] == [8.1, 10.0]
+    assert [round(s, 1) for s in calls] == [7.1, 10.0]
 
 
 def test_a_search_read_whose_cells_show_no_pattern_is_not_kept(burnt, monkeypatch):
