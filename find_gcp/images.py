@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import os
+import re
 import stat
 from dataclasses import dataclass
 from typing import Iterable, List, Set, Tuple, Union
@@ -161,6 +162,41 @@ def decode_gray(data: bytes, path: str = "<bytes>") -> np.ndarray:
     return image
 
 
+#: in a JPEG's entropy-coded data, 0xFF followed by anything but a stuffed 0x00, a restart
+#: marker or another fill byte starts the next marker
+_NEXT_MARKER = re.compile(rb"\xff[^\x00\xd0-\xd7\xff]")
+
+
+def jpeg_is_complete(data: bytes) -> bool:
+    """Whether a JPEG's main image runs to its end-of-image marker: its segments are walked from
+    the start (an EXIF thumbnail's own end marker is inside one) and its scans to the marker
+    after them. Bytes after the end marker do not matter: phones append trailers there (Samsung's
+    ``SEFH ... SEFT``, as on Find-GCP's sample photos), and multi-picture files a second image."""
+    i, n = 2, len(data)
+    while i + 4 <= n:
+        if data[i] != 0xFF:
+            return False
+        marker = data[i + 1]
+        if marker == 0xFF:  # fill byte before a marker
+            i += 1
+            continue
+        if marker == 0xD9:
+            return True
+        if marker == 0x01 or 0xD0 <= marker <= 0xD7:  # markers without a length
+            i += 2
+            continue
+        length = int.from_bytes(data[i + 2:i + 4], "big")
+        if length < 2 or i + 2 + length > n:
+            return False
+        i += 2 + length
+        if marker == 0xDA:  # start of scan: entropy-coded data up to the next marker
+            found = _NEXT_MARKER.search(data, i)
+            if found is None:
+                return False
+            i = found.start()
+    return n - i >= 2 and data[i:i + 2] == b"\xff\xd9"
+
+
 def decode_image(data: bytes, path: str = "<bytes>",
                  flags: int = cv2.IMREAD_UNCHANGED | cv2.IMREAD_IGNORE_ORIENTATION) -> np.ndarray:
     """Decode image bytes with OpenCV ``flags`` (default: as stored, channels and depth kept,
@@ -171,7 +207,7 @@ def decode_image(data: bytes, path: str = "<bytes>",
     kind = next((k for magic, k in _SIGNATURES if data.startswith(magic)), None)
     if kind is None:
         raise ImageReadError(f"{path}: not a JPEG, PNG or TIFF image (unrecognised content)")
-    if kind == "JPEG" and not data.rstrip(b"\x00").endswith(b"\xff\xd9"):
+    if kind == "JPEG" and not jpeg_is_complete(data):
         # OpenCV decodes a cut-off JPEG with a grey lower part and only a warning; a photo with
         # a grey band is worse than a reported one.
         raise ImageReadError(f"{path}: truncated JPEG (no end-of-image marker); copy it again from the card")

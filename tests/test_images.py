@@ -101,6 +101,32 @@ def test_truncated_jpeg_is_refused(tmp_path):
         decode_gray(data[: len(data) // 2], "half.jpg")
 
 
+def test_a_jpeg_with_a_trailer_after_its_end_marker_is_read(tmp_path):
+    # Samsung phones append "SEFH ... SEFT" after the image (Find-GCP's sample photos have it);
+    # such photos were refused as truncated
+    original = _jpeg(tmp_path / "phone.jpg", shape=(200, 300))
+    data = (tmp_path / "phone.jpg").read_bytes()
+    trailer = b"\x00\x00\x01\x0a\x0e\x00\x00\x00Image_UTC_Data1572343469601SEFHj\x00\x00\x00" + b"\x01" * 40 + b"SEFT"
+    gray = decode_gray(data + trailer, "phone.jpg")
+    assert gray.shape == original.shape and np.array_equal(gray, decode_gray(data, "phone.jpg"))
+    with pytest.raises(ImageReadError, match="truncated"):
+        decode_gray(data[: len(data) // 2] + trailer, "cut.jpg")
+
+
+def test_progressive_jpegs_are_read_and_cut_ones_refused(tmp_path):
+    from PIL import Image
+
+    rng = np.random.default_rng(2)
+    Image.fromarray((rng.random((120, 160)) * 255).astype(np.uint8)).save(tmp_path / "p.jpg", progressive=True,
+                                                                         quality=90)
+    data = (tmp_path / "p.jpg").read_bytes()
+    assert data.count(b"\xff\xda") > 1, "several scans"
+    assert decode_gray(data, "p.jpg").shape == (120, 160)
+    for cut in (len(data) // 3, 2 * len(data) // 3, len(data) - 2):
+        with pytest.raises(ImageReadError, match="truncated"):
+            decode_gray(data[:cut], "p.jpg")
+
+
 def test_missing_file(tmp_path):
     with pytest.raises(ImageReadError, match="vanished"):
         read_gray(tmp_path / "gone.jpg")
