@@ -56,7 +56,7 @@ logger = logging.getLogger(__name__)
 #: 25: large reads judged in a band of shade, and frames fitted with bands; 26: large grey
 #: prints in the shade outlined by the blob pass; 27: bands fitted on the frames of prints of
 #: 16 px and more alone, the band search on the template at 4 px per cell)
-CACHE_VERSION = 27
+CACHE_VERSION = 28
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]

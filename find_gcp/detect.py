@@ -31,7 +31,7 @@ import numpy as np
 from . import dictionaries
 from .errors import ConfigError
 from .opencv_cells import Doubtful, has_strict_reading, split_doubtful
-from .refine import LARGE_SHADOW_SIDE_PX, align_marker, band_is_light, coarse_bands, shadow_steps
+from .refine import LARGE_SHADOW_SIDE_PX, Alignment, align_marker, band_is_light, coarse_bands, fitted_blur, shadow_steps
 from .template import PHOTO_BLUR_PX
 from .types import ImageResult, MarkerDetection, Problem
 
@@ -667,6 +667,14 @@ def decode_margin(gray: np.ndarray, corners: np.ndarray, expected: np.ndarray) -
 FULL_CONTRAST = 40.0
 
 
+#: a read over its misfit bar is aligned again in the photo's blur (``Detector._in_its_blur``)
+#: when its frame shows a blur at least this many times the template's: one step of
+#: ``refine.BLUR_LADDER_PX`` past it
+BLUR_RETRY_STEP = 1.4
+#: a read over its bar in the usual blur must clear this share of it in its own blur: the blur
+#: is fitted on the frame alone, yet a blurrier template forgives a look-alike's misplaced light
+#: patches too. Spot-like ids (``dictionaries.spot_like``) are not aligned in their blur at all
+BLUR_CLEARANCE = 0.8
 #: worst-cell misfits up to this are blur and noise and cost the score nothing; at
 #: ``FIT_NONE`` the template does not fit at all
 FIT_CLEAN, FIT_NONE = 0.1, 0.4
@@ -783,6 +791,25 @@ class Detector:
             factor = min(factor, SMALL_MISFIT_FACTOR)
         return bar * factor
 
+    def _in_its_blur(self, gray: np.ndarray, alignment: Alignment, expected: np.ndarray, marker_id: int, side: float,
+                     misfit: Optional[float], require_fit: Optional[float], blur_px: float) -> Alignment:
+        """A read aligned again with the template blurred as its frame shows the photo's blur
+        (:func:`find_gcp.refine.fitted_blur`), when that is :data:`BLUR_RETRY_STEP` times
+        ``blur_px`` or more: the new alignment if its worst cell fits better, else the old."""
+        blur = fitted_blur(gray, alignment.corners, expected, self.border_bits)
+        if not blur >= BLUR_RETRY_STEP * blur_px:
+            return alignment
+        again = align_marker(gray, alignment.corners, expected, border_bits=self.border_bits, retry_corners=False,
+                             misfit_bar=misfit, residual_bar=require_fit, blur_px=blur)
+        if not (again.refined and again.data_residual < alignment.data_residual):
+            return alignment
+        if (misfit is not None and alignment.data_residual > misfit
+                and not again.data_residual <= BLUR_CLEARANCE * misfit):
+            return alignment  # the blur does not explain the misfit with room to spare
+        logger.debug("marker %d aligned in its blur of %.1f px: worst cell misfit %.2f -> %.2f", marker_id, blur,
+                     alignment.data_residual, again.data_residual)
+        return again
+
     def measure(self, gray: np.ndarray, quad: np.ndarray, marker_id: int, image: str = "",
                 require_fit: Optional[float] = None, check_margin: bool = True,
                 blur_px: float = PHOTO_BLUR_PX) -> Optional[MarkerDetection]:
@@ -800,6 +827,8 @@ class Detector:
                                      retry_corners=require_fit is None, misfit_bar=misfit, residual_bar=require_fit,
                                      blur_px=blur_px, shadow=not self._small_spot(marker_id, side),
                                      refined_edge=not dictionaries.spot_like(self.config.dictionary, marker_id))
+            if alignment.refined and not dictionaries.spot_like(self.config.dictionary, marker_id):
+                alignment = self._in_its_blur(gray, alignment, expected, marker_id, side, misfit, require_fit, blur_px)
             quad = alignment.corners
             if alignment.refined and math.isfinite(alignment.data_residual):
                 fit_residual = alignment.data_residual

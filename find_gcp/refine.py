@@ -886,6 +886,46 @@ def _run_ecc(template: np.ndarray, strip: np.ndarray, crop: np.ndarray, src: np.
     return W64, float(correlation), occluded, keep
 
 
+#: the template blurs (sigma, photo px) :func:`fitted_blur` tries: steps of 1.5x from the
+#: photo's usual blur, up to BLUR_MAX_CELLS of a cell
+BLUR_LADDER_PX = tuple(PHOTO_BLUR_PX * 1.5 ** k for k in range(9))
+#: a blur is fitted up to this share of a cell: blurrier, the cells of different ids grow alike.
+#: Only cells of 4 px and more (16 px 3x3 prints, 24 px 4x4 ones) reach past the usual blur
+BLUR_MAX_CELLS = 0.3
+
+
+def fitted_blur(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, border_bits: int = 1) -> float:
+    """The photo's blur at an aligned marker (sigma, photo px): of :data:`BLUR_LADDER_PX`, the
+    template blur that fits the print's frame best (its border and quiet zone, which every id
+    shares, so the data cells that tell ids apart have no say in it); ``PHOTO_BLUR_PX`` when no
+    other fits better or none can be measured. ``corners`` as :func:`align_marker` returns them.
+
+    A large print out of focus or moved in the shot (and Find-GCP's enlarged sample figures) is
+    blurred by pixels, not by a fraction of one: against the sharper template its cells misfit
+    by a quarter of the contrast or more along every edge, past the misfit bar, though no cell
+    reads wrong."""
+    quad = np.asarray(corners, dtype=np.float64).reshape(4, 2)
+    n = int(cells.shape[0])
+    cell_px = float(np.mean(np.linalg.norm(quad - np.roll(quad, -1, axis=0), axis=1))) / n
+    ladder = [b for b in BLUR_LADDER_PX if b <= max(PHOTO_BLUR_PX, BLUR_MAX_CELLS * cell_px)]
+    if len(ladder) < 2 or not np.all(np.isfinite(quad)):
+        return PHOTO_BLUR_PX
+    p = int(np.clip(round(cell_px), MIN_PX_PER_CELL, MAX_PX_PER_CELL))
+    crop, (c0, r0) = crop_around(gray, quad, (QUIET_CELLS + 1.0) * cell_px + 3)
+    if min(crop.shape) < 4:
+        return PHOTO_BLUR_PX
+    W = cv2.getPerspectiveTransform(square_in_template(n, p).astype(np.float32),
+                                    (quad - [c0, r0]).astype(np.float32)).astype(np.float64)
+    key = np.ascontiguousarray(cells, dtype=bool).tobytes()
+    best, best_fraction = PHOTO_BLUR_PX, math.inf
+    for blur in ladder:
+        template, _, data, design = _template(key, n, p, blur_key(blur, p, cell_px), border_bits)
+        fit = _photometric(crop, template, W, data < 0, None, design)
+        if fit is not None and fit[1] < best_fraction:
+            best, best_fraction = blur, fit[1]
+    return best
+
+
 def _measured(unrefined: Alignment, crop: np.ndarray, template: np.ndarray, W0: np.ndarray,
               data: np.ndarray, design: Tuple[np.ndarray, np.ndarray]) -> Alignment:
     """OpenCV's corners, with contrast and residuals measured there."""

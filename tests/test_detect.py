@@ -102,6 +102,41 @@ def test_cells_of_more_quads_than_one_remap_takes_are_sampled_alike():
     assert detect.sample_cells_of(photo, [], 6).shape == (0, 6, 6)
 
 
+def _out_of_focus(dictionary, side_m, blur_sigma, seed):
+    # eight prints of 60 or 95 px seen from 12 m, out of focus by a gaussian of blur_sigma px
+    cam = Camera.nadir(1200, 900, focal_px=1400, x=0, y=0, altitude=12, yaw_deg=10, tilt_deg=3)
+    rng = np.random.default_rng(seed)
+    specs = [MarkerSpec(i, -3.2 + 2.1 * (k % 4) + float(rng.uniform(-0.2, 0.2)), -1.9 + 2.6 * (k // 4), side_m=side_m,
+                        rotation_deg=float(rng.uniform(0, 90)), dictionary=dictionary, white=95 if seed % 2 else 255)
+             for k, i in enumerate((1, 2, 3, 5, 6, 7, 8, 9))]
+    return render_view(cam, specs, seed=seed, effects=Effects(blur_sigma=blur_sigma, noise_sigma=2.0, jpeg_quality=90))
+
+
+@pytest.mark.parametrize("dictionary", ["DICT_3X3_32", "DICT_4X4_100"])
+def test_large_prints_out_of_focus_are_read_and_placed_in_their_blur(dictionary, monkeypatch):
+    # pixels of blur, not a fraction of one: against the usual template the cells of a 60 px
+    # print blurred by 3.5 px misfit past the bar, and one blurred by 2.5 px is read 0.1 px off
+    drone = Detector(build_config(dictionary=dictionary))
+    views = {blur_sigma: _out_of_focus(dictionary, side_m, blur_sigma, seed)
+             for side_m, blur_sigma, seed in ((0.5, 3.5, 0), (0.8, 5.0, 1), (0.5, 2.5, 1))}
+    fitted, usual = detect.BLUR_RETRY_STEP, float("inf")
+    found, rms = {}, {}
+    for retry in (fitted, usual):
+        monkeypatch.setattr(detect, "BLUR_RETRY_STEP", retry)
+        for blur_sigma, view in views.items():
+            truth = {m.marker_id: m for m in view.visible_markers()}
+            assert len(truth) >= 6
+            result = drone.detect(gray(view))
+            assert {d.marker_id for d in result.detections} <= set(truth), "no false id"
+            found[retry, blur_sigma] = len(result.detections) / len(truth)
+            errors = [centre_error(d, truth[d.marker_id]) for d in result.detections]
+            rms[retry, blur_sigma] = float(np.sqrt(np.mean(np.square(errors)))) if errors else None
+    assert found[fitted, 3.5] == found[fitted, 5.0] == found[fitted, 2.5] == 1.0, found
+    assert found[usual, 3.5] <= 0.5 and found[usual, 5.0] <= 0.25, found
+    assert rms[fitted, 2.5] < 0.04 and rms[fitted, 3.5] < 0.06 and rms[fitted, 5.0] < 0.06, rms
+    assert rms[usual, 2.5] > 0.05 and rms[usual, 2.5] > 2 * rms[fitted, 2.5], rms
+
+
 def test_score_drops_when_cells_are_ambiguous():
     clean = render_marker_patch(40, (50, 50), marker_id=5)
     d = detect_markers(clean.image).detections[0]
