@@ -669,8 +669,15 @@ FULL_CONTRAST = 40.0
 
 #: a read over its misfit bar is aligned again in the photo's blur (``Detector._in_its_blur``)
 #: when its frame shows a blur at least this many times the template's: one step of
-#: ``refine.BLUR_LADDER_PX`` past it
+#: ``refine.BLUR_LADDER_PX`` past it...
 BLUR_RETRY_STEP = 1.4
+#: ...and a read that clears its bar is aligned again in its blur (for its centre) when that is
+#: this many times the template's or more: two steps of the ladder (1.8 px against 0.8). A 36 px
+#: 3x3 print blurred by 2 px was placed 0.16 px off (RMS of 24) in the usual blur, 0.03 in its
+#: own, with a 6 px motion blur 0.09 -> 0.03, a 60 px one blurred by 2.5 px 0.14 -> 0.01. On the
+#: strata bench, whose photos are blurred by 1.2 px at most, the centres came out the same
+#: (0.057 px RMS on 3x3 seed 1 with one step, two, or none) and one step cost 20 % more time
+BLUR_PLACE_STEP = 2.0
 #: a read over its bar in the usual blur must clear this share of it in its own blur: the blur
 #: is fitted on the frame alone, yet a blurrier template forgives a look-alike's misplaced light
 #: patches too. Spot-like ids (``dictionaries.spot_like``) are not aligned in their blur at all
@@ -795,9 +802,12 @@ class Detector:
                      misfit: Optional[float], require_fit: Optional[float], blur_px: float) -> Alignment:
         """A read aligned again with the template blurred as its frame shows the photo's blur
         (:func:`find_gcp.refine.fitted_blur`), when that is :data:`BLUR_RETRY_STEP` times
-        ``blur_px`` or more: the new alignment if its worst cell fits better, else the old."""
+        ``blur_px`` or more for a read over its bar, :data:`BLUR_PLACE_STEP` for one under it: the
+        new alignment if its worst cell fits better (and, for a read over its bar, under
+        :data:`BLUR_CLEARANCE` of it), else the old."""
+        over = misfit is not None and alignment.data_residual > misfit
         blur = fitted_blur(gray, alignment.corners, expected, self.border_bits)
-        if not blur >= BLUR_RETRY_STEP * blur_px:
+        if not blur >= (BLUR_RETRY_STEP if over else BLUR_PLACE_STEP) * blur_px:
             return alignment
         again = align_marker(gray, alignment.corners, expected, border_bits=self.border_bits, retry_corners=False,
                              misfit_bar=misfit, residual_bar=require_fit, blur_px=blur)

@@ -918,11 +918,12 @@ def fitted_blur(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, border
                                     (quad - [c0, r0]).astype(np.float32)).astype(np.float64)
     key = np.ascontiguousarray(cells, dtype=bool).tobytes()
     best, best_fraction = PHOTO_BLUR_PX, math.inf
-    for blur in ladder:
+    for blur in ladder:  # up the ladder while the frame fits better
         template, _, data, design = _template(key, n, p, blur_key(blur, p, cell_px), border_bits)
         fit = _photometric(crop, template, W, data < 0, None, design)
-        if fit is not None and fit[1] < best_fraction:
-            best, best_fraction = blur, fit[1]
+        if fit is None or not fit[1] < best_fraction:
+            break
+        best, best_fraction = blur, fit[1]
     return best
 
 

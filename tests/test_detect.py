@@ -120,9 +120,11 @@ def test_large_prints_out_of_focus_are_read_and_placed_in_their_blur(dictionary,
     views = {blur_sigma: _out_of_focus(dictionary, side_m, blur_sigma, seed)
              for side_m, blur_sigma, seed in ((0.5, 3.5, 0), (0.8, 5.0, 1), (0.5, 2.5, 1))}
     fitted, usual = detect.BLUR_RETRY_STEP, float("inf")
+    place = detect.BLUR_PLACE_STEP
     found, rms = {}, {}
     for retry in (fitted, usual):
         monkeypatch.setattr(detect, "BLUR_RETRY_STEP", retry)
+        monkeypatch.setattr(detect, "BLUR_PLACE_STEP", place if retry == fitted else usual)
         for blur_sigma, view in views.items():
             truth = {m.marker_id: m for m in view.visible_markers()}
             assert len(truth) >= 6
