@@ -678,6 +678,13 @@ BLUR_RETRY_STEP = 1.4
 #: strata bench, whose photos are blurred by 1.2 px at most, the centres came out the same
 #: (0.057 px RMS on 3x3 seed 1 with one step, two, or none) and one step cost 20 % more time
 BLUR_PLACE_STEP = 2.0
+#: ``Detector.photo_is_sharp`` judges a photo by the frames of its largest reads, up to this
+#: many, with cells of this size and more (px; a blur is fitted up to ``refine.BLUR_MAX_CELLS``
+#: of a cell, and at 4 px that reaches the blurrier search's 1.2 px). On the strata bench's
+#: DICT_4X4_100 seed 1 the 79 reads of the blurrier search were all in its 66 photos blurred by
+#: 1.2 px; 64 of the 74 photos blurred by 0.5 px came out sharp, none of the 66 blurred ones
+SHARP_READS = 6
+SHARP_MIN_CELL_PX = 4.0
 #: a read over its bar in the usual blur must clear this share of it in its own blur: the blur
 #: is fitted on the frame alone, yet a blurrier template forgives a look-alike's misplaced light
 #: patches too. Spot-like ids (``dictionaries.spot_like``) are not aligned in their blur at all
@@ -754,13 +761,33 @@ class Detector:
         measured = [(quad, self.measure(gray, quad, marker_id, image)) for quad, marker_id in zip(corner_list, id_list)]
         found = [d for _, d in measured if d is not None]
         if self.config.second_look:
+            from .search import blurred_search_runs
             from .second_look import look_again
 
             dropped = [quad for quad, d in measured if d is None]
-            found += look_again(gray, self, found, rejected, image, dropped)
+            sharp = blurred_search_runs(self) and self.photo_is_sharp(gray, found)
+            found += look_again(gray, self, found, rejected, image, dropped, sharp=sharp)
         detections, problems = resolve_duplicates(found, image)
         height, width = gray.shape
         return ImageResult(path=image, width=width, height=height, detections=detections, problems=problems)
+
+    def photo_is_sharp(self, gray: np.ndarray, found: Sequence[MarkerDetection]) -> bool:
+        """Whether the first pass's reads show a sharp photo: of its :data:`SHARP_READS` largest
+        reads with cells of :data:`SHARP_MIN_CELL_PX` and more (spot-like ids left out), at least
+        two, whose frames fit best, on average, nearer the usual template blur (``PHOTO_BLUR_PX``)
+        than the blurrier search's (``search.BLURRED_PX``; :func:`find_gcp.refine.fitted_blur`).
+        Blur is the photo's: the optics and the drone's motion, not the print's."""
+        from .search import BLURRED_PX
+
+        n = len(self.expected_cells(0))
+        large = sorted((d for d in found if d.side_px >= SHARP_MIN_CELL_PX * n
+                        and not dictionaries.spot_like(self.config.dictionary, d.marker_id)),
+                       key=lambda d: d.side_px, reverse=True)[:SHARP_READS]
+        if len(large) < 2:
+            return False
+        blurs = [fitted_blur(gray, np.asarray(d.corners), self.expected_cells(d.marker_id), self.border_bits)
+                 for d in large]
+        return float(np.mean(blurs)) < (PHOTO_BLUR_PX + BLURRED_PX) / 2
 
     def aruco_reads(self, gray: np.ndarray, doubtful: bool = False) -> "OpenCVReads":
         """OpenCV's reads of ``gray`` and the quads it rejected; with ``doubtful``, the reads

@@ -193,23 +193,26 @@ def _bar(detector: "Detector", marker_id: int, side_px: float) -> float:
 
 
 def search_outline(gray: np.ndarray, outline: np.ndarray, detector: "Detector",
-                   image: str = "") -> Optional[MarkerDetection]:
+                   image: str = "", blurred: bool = True) -> Optional[MarkerDetection]:
     """The marker whose template alone fits inside a print's paper ``outline`` (4 corners,
-    starting at any of them, either way round), or None; see the module text."""
+    starting at any of them, either way round), or None; see the module text. ``blurred=False``
+    skips the blurrier search (step 4) in a photo whose prints show it is sharp
+    (``Detector.photo_is_sharp``)."""
     hyps = hypotheses(detector.config.dictionary, detector.border_bits)
     if not hyps:  # nothing to search (search_square also turns down a set without a runner-up)
         return None
     n = hyps[0][2].shape[0]
     outline = clockwise(np.asarray(outline, dtype=np.float64).reshape(4, 2))  # the hypotheses are turns, not mirrors
     centre = outline.mean(axis=0)
-    return search_square(gray, centre + (outline - centre) * (n / (n + 2 * QUIET_SHRINK_CELLS)), detector, image)
+    return search_square(gray, centre + (outline - centre) * (n / (n + 2 * QUIET_SHRINK_CELLS)), detector, image,
+                         blurred)
 
 
 def search_square(gray: np.ndarray, square: np.ndarray, detector: "Detector",
-                  image: str = "") -> Optional[MarkerDetection]:
+                  image: str = "", blurred: bool = True) -> Optional[MarkerDetection]:
     """The marker whose template alone fits a black ``square`` (4 corners, starting at any of
     them, either way round: a first guess at the marker's outline), or None: the search of
-    :func:`search_outline` without the paper round it."""
+    :func:`search_outline` without the paper round it (``blurred`` as there)."""
     ratio = detector.config.template_search_ratio
     if not ratio or len(hypotheses(detector.config.dictionary, detector.border_bits)) < 2:
         return None  # no search, nothing to search, or no runner-up to beat
@@ -218,7 +221,7 @@ def search_square(gray: np.ndarray, square: np.ndarray, detector: "Detector",
     if not mean_side(square) >= SEARCH_MIN_CELL_PX * n:
         return None
     d = _search(gray, square, detector, image, PHOTO_BLUR_PX, ratio)
-    if d is None:
+    if d is None and blurred:
         d = search_blurred(gray, square, detector, image)
     return d
 

@@ -662,9 +662,11 @@ def paper_quads(gray: np.ndarray, regions: Sequence[Box],
 
 def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDetection],
                rejected: Sequence[np.ndarray], image: str = "",
-               dropped: Sequence[np.ndarray] = ()) -> List[MarkerDetection]:
+               dropped: Sequence[np.ndarray] = (), sharp: bool = False) -> List[MarkerDetection]:
     """Markers the first pass missed, measured; see the module text. ``dropped``: the quads of
-    reads the first pass measured and dropped (read in a shadow's light, step 6).
+    reads the first pass measured and dropped (read in a shadow's light, step 6). ``sharp``:
+    the first pass's prints show a sharp photo (``Detector.photo_is_sharp``), so the blurrier
+    template search (:func:`find_gcp.search.search_blurred`) does not run.
 
     A read here counts only when its template aligns (``Detector.measure`` with
     ``require_fit``) with a residual of at most :data:`MAX_FIT_RESIDUAL`: these are quads
@@ -698,7 +700,8 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
     # it in the loop lies there.
     quads = [q for q in rejected if mean_side(q) >= MIN_SIDE_PX and not known.near(q)]
     unread = []  # small black squares OpenCV or the blob pass outlined that no threshold reads: searched last
-    square_max = SQUARE_SEARCH_MAX_PX if blurred_search_runs(detector) else 0.0
+    blurred = blurred_search_runs(detector) and not sharp
+    square_max = SQUARE_SEARCH_MAX_PX if blurred else 0.0
     for quad, read in zip(quads, read_quads(gray, quads, dictionary, border_bits)):
         if read is not None and not known.near(quad):
             accept(*read)
@@ -733,7 +736,7 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
     for read in doubtful:  # judged as read where its half-light cells make no rival id; else, or failing, searched
         if known.near(read.corners) or (not read.rivals and accept(read.corners, read.marker_id)):
             continue
-        d = search_square(gray, read.corners, detector, image)
+        d = search_square(gray, read.corners, detector, image, blurred)
         if d is not None:
             keep(d)
     quads = [q for q in paper_quads(gray, regions, known.quads) if not known.near(q)]
@@ -742,7 +745,7 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
             accept(*read)
     for quad in quads:  # what no threshold read there: the template search (find_gcp.search)
         if not known.near(quad):
-            d = search_outline(gray, quad, detector, image)
+            d = search_outline(gray, quad, detector, image, blurred)
             if d is not None:
                 keep(d)
     # a blurred print whose paper did not outline (find_gcp.search.search_blurred), where ink meets

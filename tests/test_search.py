@@ -243,3 +243,33 @@ def test_a_search_read_whose_cells_show_no_pattern_is_not_kept(burnt, monkeypatc
     monkeypatch.setattr(Detector, "measure", lambda self, *a, **kw: (lambda r: r and dataclasses.replace(r, contrast=0.0))(
         real(self, *a, **kw)))
     assert search.search_square(gray, np.asarray(m.corners, dtype=np.float64), drone) is None
+
+
+def test_the_blurrier_search_skips_photos_whose_prints_show_them_sharp(monkeypatch):
+    # the first pass's large prints show the photo's blur in their frames: where they fit the
+    # usual template's better than the blurrier search's, that search has nothing to find (on a
+    # cluttered 24 MP photo of Find-GCP's samples it was 40 % of the time)
+    from find_gcp import second_look
+
+    drone = Detector(build_config(dictionary="DICT_4X4_100"))
+    judged = {}
+    for blur_sigma in (0.6, 1.6):
+        for seed in range(3):
+            gray, _ = _scene(seed, n_markers=6, side_px=(26, 40), blur_sigma=blur_sigma, grey_prints=False,
+                             dictionary="DICT_4X4_100")
+            found = drone.detect(gray).detections
+            assert len(found) >= 4
+            judged[blur_sigma, seed] = drone.photo_is_sharp(gray, found)
+    assert all(judged[0.6, seed] for seed in range(3)) and not any(judged[1.6, seed] for seed in range(3)), judged
+    assert not drone.photo_is_sharp(gray, found[:1]), "one read is not enough to tell"
+
+    calls = []
+    real = search.search_blurred
+    monkeypatch.setattr(search, "search_blurred", lambda *a, **kw: calls.append(1) or real(*a, **kw))
+    monkeypatch.setattr(second_look, "search_blurred", search.search_blurred)
+    gray, _ = _scene(0, n_markers=6, side_px=(26, 40), blur_sigma=0.6, grey_prints=False, lookalikes=10,
+                     dictionary="DICT_4X4_100")
+    found = drone.detect(gray).detections
+    assert drone.photo_is_sharp(gray, found) and not calls
+    second_look.look_again(gray, drone, [], [], sharp=False)
+    assert calls, "the same photo judged blurred is searched"
