@@ -171,7 +171,9 @@ def jpeg_is_complete(data: bytes) -> bool:
     """Whether a JPEG's main image runs to its end-of-image marker: its segments are walked from
     the start (an EXIF thumbnail's own end marker is inside one) and its scans to the marker
     after them. Bytes after the end marker do not matter: phones append trailers there (Samsung's
-    ``SEFH ... SEFT``, as on Find-GCP's sample photos), and multi-picture files a second image."""
+    ``SEFH ... SEFT``, as on Find-GCP's sample photos), and multi-picture files a second image.
+    False too where the walk meets bytes that are no segment (a damaged file: whether OpenCV can
+    decode it is for OpenCV to say, once the file is known to end in the end marker)."""
     i, n = 2, len(data)
     while i + 4 <= n:
         if data[i] != 0xFF:
@@ -207,7 +209,7 @@ def decode_image(data: bytes, path: str = "<bytes>",
     kind = next((k for magic, k in _SIGNATURES if data.startswith(magic)), None)
     if kind is None:
         raise ImageReadError(f"{path}: not a JPEG, PNG or TIFF image (unrecognised content)")
-    if kind == "JPEG" and not jpeg_is_complete(data):
+    if kind == "JPEG" and not (data.rstrip(b"\x00").endswith(b"\xff\xd9") or jpeg_is_complete(data)):
         # OpenCV decodes a cut-off JPEG with a grey lower part and only a warning; a photo with
         # a grey band is worse than a reported one.
         raise ImageReadError(f"{path}: truncated JPEG (no end-of-image marker); copy it again from the card")
