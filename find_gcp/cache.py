@@ -56,8 +56,9 @@ logger = logging.getLogger(__name__)
 #: 25: large reads judged in a band of shade, and frames fitted with bands; 26: large grey
 #: prints in the shade outlined by the blob pass; 27: bands fitted on the frames of prints of
 #: 16 px and more alone, the band search on the template at 4 px per cell; 28: reads aligned in
-#: the photo's own blur; 29: no blurrier search in photos whose reads show them sharp)
-CACHE_VERSION = 29
+#: the photo's own blur; 29: no blurrier search in photos whose reads show them sharp; 30: reads
+#: placed in their blur only where the fit gains)
+CACHE_VERSION = 30
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]

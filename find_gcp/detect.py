@@ -678,6 +678,20 @@ BLUR_RETRY_STEP = 1.4
 #: strata bench, whose photos are blurred by 1.2 px at most, the centres came out the same
 #: (0.057 px RMS on 3x3 seed 1 with one step, two, or none) and one step cost 20 % more time
 BLUR_PLACE_STEP = 2.0
+#: the photo's blur is fitted only on reads over their bar by at most this factor (a blurred
+#: print's cells misfit by 1.05-1.9x the bar, a look-alike's that the second look tries by 3.6x
+#: at the median)...
+BLUR_REACH = 2.0
+#: ...and on reads under it whose whole fit misfits by more than this share of the contrast: on
+#: the strata bench half of the reads misfit by 0.045 or less, 90 % by 0.076, while prints blurred
+#: by 2 px or moved by 6 px misfit by 0.076-0.16 against the usual template
+BLUR_TRY_RESIDUAL = 0.07
+#: ...and such a read is placed in its blur only when its whole fit misfits by at most this share
+#: of the first's there. A shadow's soft edge across a print passes for blur in its frame: on 3x3
+#: seed 1, 15 of 22 blurred prints with an edge across (33-60 px) came out further off in their
+#: blur (up to 0.24 px), those that gained less than this in fit the worst; prints blurred by
+#: pixels gain 2-4x
+BLUR_PLACE_GAIN = 0.75
 #: ``Detector.photo_is_sharp`` judges a photo by the frames of its largest reads, up to this
 #: many, with cells of this size and more (px; a blur is fitted up to ``refine.BLUR_MAX_CELLS``
 #: of a cell, and at 4 px that reaches the blurrier search's 1.2 px). On the strata bench's
@@ -833,6 +847,10 @@ class Detector:
         new alignment if its worst cell fits better (and, for a read over its bar, under
         :data:`BLUR_CLEARANCE` of it), else the old."""
         over = misfit is not None and alignment.data_residual > misfit
+        if over and not alignment.data_residual <= BLUR_REACH * misfit:
+            return alignment  # a look-alike's misfit, not a blur's
+        if not over and not alignment.residual > BLUR_TRY_RESIDUAL:
+            return alignment  # fits too well for its blur to be off by much
         blur = fitted_blur(gray, alignment.corners, expected, self.border_bits)
         if not blur >= (BLUR_RETRY_STEP if over else BLUR_PLACE_STEP) * blur_px:
             return alignment
@@ -840,9 +858,10 @@ class Detector:
                              misfit_bar=misfit, residual_bar=require_fit, blur_px=blur)
         if not (again.refined and again.data_residual < alignment.data_residual):
             return alignment
-        if (misfit is not None and alignment.data_residual > misfit
-                and not again.data_residual <= BLUR_CLEARANCE * misfit):
+        if over and not again.data_residual <= BLUR_CLEARANCE * misfit:
             return alignment  # the blur does not explain the misfit with room to spare
+        if not over and not again.residual <= BLUR_PLACE_GAIN * alignment.residual:
+            return alignment  # not enough better a fit to move a read that was kept already
         logger.debug("marker %d aligned in its blur of %.1f px: worst cell misfit %.2f -> %.2f", marker_id, blur,
                      alignment.data_residual, again.data_residual)
         return again
