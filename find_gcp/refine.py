@@ -422,6 +422,17 @@ def _convex(q: np.ndarray) -> bool:
     return bool(np.all(cross > 0) or np.all(cross < 0))
 
 
+def _template_px(cell_px: float) -> int:
+    """Template pixels per cell for a marker with cells of ``cell_px`` photo pixels."""
+    return int(np.clip(round(cell_px), MIN_PX_PER_CELL, MAX_PX_PER_CELL))
+
+
+def _marker_crop(gray: np.ndarray, quad: np.ndarray, cell_px: float) -> Tuple[np.ndarray, Tuple[int, int]]:
+    """:func:`crop_around` a marker's (4, 2) ``quad`` with room for its quiet zone and for an
+    alignment to move."""
+    return crop_around(gray, quad, (QUIET_CELLS + 1.0) * cell_px + 3)
+
+
 def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, border_bits: int = 1,
                  blur_px: float = PHOTO_BLUR_PX, retry_corners: bool = True,
                  misfit_bar: Optional[float] = None, residual_bar: Optional[float] = None,
@@ -459,12 +470,11 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
     unrefined = Alignment(quad, False, math.nan, math.nan, math.nan, 0.0)
     if not (cell_px > 0.5 and np.all(np.isfinite(quad))):
         return unrefined
-    p = int(np.clip(round(cell_px), MIN_PX_PER_CELL, MAX_PX_PER_CELL))
+    p = _template_px(cell_px)
     template, strip, data, design = _template(np.ascontiguousarray(cells, dtype=bool).tobytes(), n, p,
                                               blur_key(blur_px, p, cell_px), border_bits)
 
-    # Crop around the marker with room for the quiet zone and the alignment to move.
-    crop, origin = crop_around(gray, quad, (QUIET_CELLS + 1.0) * cell_px + 3)
+    crop, origin = _marker_crop(gray, quad, cell_px)
     if min(crop.shape) < 4:
         return unrefined
     c0, r0 = origin
@@ -910,8 +920,8 @@ def fitted_blur(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, border
     ladder = [b for b in BLUR_LADDER_PX if b <= max(PHOTO_BLUR_PX, BLUR_MAX_CELLS * cell_px)]
     if len(ladder) < 2 or not np.all(np.isfinite(quad)):
         return PHOTO_BLUR_PX
-    p = int(np.clip(round(cell_px), MIN_PX_PER_CELL, MAX_PX_PER_CELL))
-    crop, (c0, r0) = crop_around(gray, quad, (QUIET_CELLS + 1.0) * cell_px + 3)
+    p = _template_px(cell_px)
+    crop, (c0, r0) = _marker_crop(gray, quad, cell_px)
     if min(crop.shape) < 4:
         return PHOTO_BLUR_PX
     W = cv2.getPerspectiveTransform(square_in_template(n, p).astype(np.float32),
