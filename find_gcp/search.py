@@ -87,10 +87,11 @@ BLURRED_MIN_DISTANCE = 3
 BLURRED_MIN_SIDE_PX = 12.0
 BLURRED_RATIO_SHARE = 5 / 6
 #: no search on squares with cells under this (px): too small to show a pattern (a 3x3 print
-#: under 7 px, a 4x4 one under 8.4). On Find-GCP's own 24 MP sample photo (samples/20191029_110429.jpg) the search
-#: read id 9 of the 3x3 set in 6 px of lettering on a poster, the one hypothesis of three that
-#: aligned, and at its corners its cells read no lighter where they should be white than where
-#: they should be black (a contrast of 0: :data:`MIN_CELL_CONTRAST`). The strata bench's
+#: under 7 px, a 4x4 one under 8.4). On Find-GCP's own 24 MP sample photo
+#: (samples/20191029_110429.jpg) the search read id 9 of the 3x3 set in 6 px of lettering on a
+#: poster, the one hypothesis of three that aligned, and at its corners its cells read no
+#: lighter where they should be white than where they should be black (a contrast of 0:
+#: :data:`MIN_CELL_CONTRAST`). The strata bench's
 #: smallest search reads are 8.8 px on 3x3 seed 1 (1.8 px a cell) and 9 px on DICT_4X4_100 seed
 #: 1 (1.5 px a cell: at 1.6, 10 fewer markers)
 SEARCH_MIN_CELL_PX = 1.4
@@ -214,11 +215,11 @@ def search_square(gray: np.ndarray, square: np.ndarray, detector: "Detector",
     them, either way round: a first guess at the marker's outline), or None: the search of
     :func:`search_outline` without the paper round it (``blurred`` as there)."""
     ratio = detector.config.template_search_ratio
-    if not ratio or len(hypotheses(detector.config.dictionary, detector.border_bits)) < 2:
+    hyps = hypotheses(detector.config.dictionary, detector.border_bits)
+    if not ratio or len(hyps) < 2:
         return None  # no search, nothing to search, or no runner-up to beat
     square = clockwise(np.asarray(square, dtype=np.float64).reshape(4, 2))
-    n = hypotheses(detector.config.dictionary, detector.border_bits)[0][2].shape[0]
-    if not mean_side(square) >= SEARCH_MIN_CELL_PX * n:
+    if not mean_side(square) >= SEARCH_MIN_CELL_PX * hyps[0][2].shape[0]:
         return None
     d = _search(gray, square, detector, image, PHOTO_BLUR_PX, ratio)
     if d is None and blurred:
