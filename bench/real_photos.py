@@ -24,23 +24,15 @@ import math
 import platform
 import sys
 import time
-from pathlib import Path
 
 import cv2
 from detect_strata import baseline_method  # bench/, beside this script
 from find_gcp.detect import Detector, build_config
 from find_gcp.dictionaries import resolve_name
-from find_gcp.images import IMAGE_EXTENSIONS, read_gray
+from find_gcp.errors import ImageReadError
+from find_gcp.images import discover_images, read_gray
 
 PAIR_PX = 3.0
-
-
-def photos(args):
-    for a in map(Path, args):
-        if a.is_dir():
-            yield from sorted(p for p in a.rglob("*") if p.suffix.lower() in IMAGE_EXTENSIONS)
-        else:
-            yield a
 
 
 def main(argv=None) -> int:
@@ -50,18 +42,25 @@ def main(argv=None) -> int:
     parser.add_argument("--all", action="store_true", help="print every read, not only those one method made")
     args = parser.parse_args(argv)
     dictionaries = [resolve_name(d) for d in (args.dictionary or ["DICT_4X4_50", "99"])]
-    files = list(photos(args.paths))
+    discovery = discover_images(args.paths)
+    files = discovery.images
     print(f"machine: {platform.machine()}, Python {platform.python_version()}, OpenCV {cv2.__version__}; "
           f"{len(files)} photos")
+    for problem in discovery.problems:
+        print(f"skipped {problem}")
     cv2.setNumThreads(1)
     for dictionary in dictionaries:
         ours, base = Detector(build_config(preset="drone", dictionary=dictionary)), baseline_method(dictionary)
         totals = dict(both=0, only_find_gcp=0, only_baseline=0)
         seconds = dict(find_gcp=0.0, baseline=0.0)
         for path in files:
-            gray = read_gray(str(path))
+            try:
+                gray = read_gray(path)
+            except ImageReadError as exc:
+                print(f"skipped {exc}")
+                continue
             t0 = time.perf_counter()
-            mine = [(d.marker_id, d.centre) for d in ours.detect(gray, str(path)).detections]
+            mine = [(d.marker_id, d.centre) for d in ours.detect(gray, path).detections]
             t1 = time.perf_counter()
             theirs = base(gray)
             seconds["find_gcp"] += t1 - t0
