@@ -11,8 +11,9 @@ import logging
 import os
 import re
 import stat
+from collections import Counter
 from dataclasses import dataclass
-from typing import Iterable, List, Set, Tuple, Union
+from typing import Iterable, List, Sequence, Set, Tuple, Union
 
 import cv2
 import numpy as np
@@ -24,6 +25,10 @@ logger = logging.getLogger(__name__)
 
 #: file name endings walked in folders (compared case-insensitively)
 IMAGE_EXTENSIONS = (".jpg", ".jpeg", ".png", ".tif", ".tiff")
+#: endings of photos that OpenCV cannot decode (camera RAW, Apple's HEIF): named when a folder
+#: holds no photo find-gcp reads, with what to export them as
+UNREADABLE_PHOTO_EXTENSIONS = (".dng", ".cr2", ".cr3", ".nef", ".arw", ".raf", ".orf", ".rw2", ".pef", ".srw",
+                               ".3fr", ".iiq", ".heic", ".heif")
 
 #: one grey channel at the file's own depth (without IMREAD_ANYDEPTH OpenCV cuts 16 bits to 8 by
 #: dropping the low byte), stored frame
@@ -49,6 +54,9 @@ class Discovery:
     images: Tuple[str, ...]
     #: inputs that do not exist, unreadable folders, symlink loops, undecodable names
     problems: Tuple[Problem, ...]
+    #: (ending, how many) of the files in walked folders that were skipped for their ending
+    #: (lower case, "" for none; hidden files not counted), the most common first
+    skipped: Tuple[Tuple[str, int], ...] = ()
 
 
 def is_image_name(name: str) -> bool:
@@ -75,6 +83,7 @@ def discover_images(paths: Iterable[Union[str, os.PathLike]], *, recursive: bool
     found: List[str] = []
     seen: Set[str] = set()
     problems: List[Problem] = []
+    skipped: Counter = Counter()
 
     def add(path: str) -> None:
         real = os.path.realpath(path)
@@ -93,15 +102,20 @@ def discover_images(paths: Iterable[Union[str, os.PathLike]], *, recursive: bool
             problems.append(Problem(path, "no such file or folder", "missing"))
             continue
         if os.path.isdir(path):
-            _walk(path, recursive, add, problems)
+            _walk(path, recursive, add, problems, skipped)
         elif os.path.isfile(path):
             add(path)
         else:
             problems.append(Problem(path, "not a regular file or folder (broken link?)", "missing"))
-    return Discovery(tuple(sorted(found)), tuple(problems))
+    return Discovery(tuple(sorted(found)), tuple(problems), _most_first(skipped.items()))
 
 
-def _walk(top: str, recursive: bool, add, problems: List[Problem]) -> None:
+def _most_first(counts: Iterable[Tuple[str, int]]) -> Tuple[Tuple[str, int], ...]:
+    """(ending, how many) pairs, the most common first, then by ending."""
+    return tuple(sorted(counts, key=lambda e: (-e[1], e[0])))
+
+
+def _walk(top: str, recursive: bool, add, problems: List[Problem], skipped: Counter) -> None:
     visited: Set[Tuple[int, int]] = set()
 
     def onerror(exc: OSError) -> None:
@@ -122,9 +136,39 @@ def _walk(top: str, recursive: bool, add, problems: List[Problem]) -> None:
         visited.add(key)
         dirs[:] = sorted(d for d in dirs if not d.startswith(".")) if recursive else []
         for name in sorted(files):
-            if name.startswith(".") or not is_image_name(name):
+            if name.startswith("."):
+                continue
+            if not is_image_name(name):
+                skipped[os.path.splitext(name)[1].lower()] += 1
                 continue
             add(os.path.join(folder, name))
+
+
+def no_photos_message(names: Sequence[Union[str, os.PathLike]], skipped: Iterable[Tuple[str, int]] = (),
+                      filtered: bool = False) -> str:
+    """"no photos found in ..." for inputs ``names`` that held no photo to read, saying which
+    endings were looked for and what was skipped (``skipped``: (ending, how many) pairs, as
+    :attr:`Discovery.skipped`): photos find-gcp cannot decode (:data:`UNREADABLE_PHOTO_EXTENSIONS`)
+    with what to export them as, then the three most common other endings. ``filtered``:
+    include/exclude patterns left none."""
+    where = ", ".join(os.fspath(n) for n in names)
+    looked = "looked for " + " ".join(IMAGE_EXTENSIONS) + (", after include/exclude" if filtered else "")
+    message = f"no photos found in {where} ({looked})"
+    skipped = _most_first(skipped)
+
+    def files(entries) -> str:
+        listed = ", ".join(f"{count} {ending or '(no ending)'}" for ending, count in entries)
+        return listed + (" files" if sum(count for _, count in entries) > 1 else " file")
+
+    photos = [e for e in skipped if e[0] in UNREADABLE_PHOTO_EXTENSIONS]
+    other = [e for e in skipped if e[0] not in UNREADABLE_PHOTO_EXTENSIONS]
+    if photos:
+        message += (f"; skipped {files(photos)}, which find-gcp cannot decode (camera RAW or HEIF): export them "
+                    "as TIFF (16-bit is read at its depth) or JPEG")
+    if other:
+        more = ", and others" if len(other) > 3 else ""
+        message += f"; {'also ' if photos else ''}skipped {files(other[:3])}{more}"
+    return message
 
 
 def read_gray(path: Union[str, os.PathLike]) -> np.ndarray:

@@ -33,7 +33,7 @@ import cv2
 
 from .detect import Detector, DetectorConfig, preset_config
 from .errors import ConfigError, ImageReadError
-from .images import discover_images, file_identity, read_gray, read_problem
+from .images import discover_images, file_identity, no_photos_message, read_gray, read_problem
 from .measurements import Assembly, assemble
 from .positions import PhotoPosition, missed_points, photo_positions
 from .types import ControlPointSet, ImageResult, Problem, RunResult, RunSummary
@@ -191,6 +191,8 @@ def find_gcps(
     discovery = discover_images(paths, recursive=recursive)
     for problem in discovery.problems:
         logger.warning("%s", problem)
+    if not discovery.images:
+        logger.warning("%s", no_photos_message(paths, discovery.skipped))
     results, _ = _process_cached(discovery.images, config, workers=workers, cache_path=cache_path,
                                  rebuild=rebuild, progress=progress, compact=False)
     results = undistorted(results, undistort, alpha)
@@ -329,15 +331,16 @@ class JobResult:
     warnings: Tuple[str, ...] = ()
 
 
-def select_images(job) -> Tuple[Tuple[str, ...], Tuple[Problem, ...]]:
-    """The photos a job processes: discovery over its inputs, then include/exclude patterns.
+def select_images(job) -> Tuple[Tuple[str, ...], Tuple[Problem, ...], Tuple[Tuple[str, int], ...]]:
+    """The photos a job processes, the inputs' problems and the endings skipped
+    (``Discovery.skipped``): discovery over its inputs, then include/exclude patterns.
 
     Patterns match the file name or the path relative to the input folder (``"*.JPG"``,
     ``"day2/*"``), case-sensitively as the file system usually is.
     """
     discovery = discover_images(job.inputs, recursive=job.recursive)
     if not job.include and not job.exclude:
-        return discovery.images, discovery.problems
+        return discovery.images, discovery.problems, discovery.skipped
     roots = [os.path.abspath(p) for p in job.inputs if os.path.isdir(p)]
 
     def names(path: str) -> List[str]:
@@ -351,7 +354,7 @@ def select_images(job) -> Tuple[Tuple[str, ...], Tuple[Problem, ...]]:
 
     kept = tuple(p for p in discovery.images
                  if (not job.include or matches(p, job.include)) and not matches(p, job.exclude))
-    return kept, discovery.problems
+    return kept, discovery.problems, discovery.skipped
 
 
 def read_job_points(job) -> Optional[ControlPointSet]:
@@ -376,13 +379,11 @@ def run(job, progress: Optional[Progress] = None, *, stdout=None) -> JobResult:
     started = time.perf_counter()
     validate_outputs(job)
     points = read_job_points(job)  # coordinate file errors stop the job before any photo is read
-    images, input_problems = select_images(job)
+    images, input_problems, skipped = select_images(job)
     for problem in input_problems:
         logger.warning("%s", problem)
     if not images:
-        where = ", ".join(job.inputs)
-        raise ConfigError(f"no photos found in {where} (looked for .jpg .jpeg .png .tif .tiff"
-                          + (", after include/exclude" if job.include or job.exclude else "") + ")")
+        raise ConfigError(no_photos_message(job.inputs, skipped, filtered=bool(job.include or job.exclude)))
     results, stats = _process_cached(images, job.detector, workers=job.workers, cache_path=job.cache_path,
                                      rebuild=job.rebuild, progress=progress, compact=True)
     if job.camera is not None and job.camera.undistort_points:

@@ -134,6 +134,10 @@ def test_usage_errors_exit_2(capsys):
 def test_handled_errors_exit_1(capsys, tmp_path):
     code, _, err = run(capsys, "detect", tmp_path)
     assert code == 1 and "no photos found" in err
+    (tmp_path / "DJI_0001.DNG").write_bytes(b"x")  # a folder of RAW photos: the message says so
+    code, _, err = run(capsys, "detect", tmp_path)
+    assert code == 1 and "skipped 1 .dng file, which find-gcp cannot decode" in err
+    (tmp_path / "DJI_0001.DNG").unlink()
     code, _, err = run(capsys, "detect", tmp_path, "-d", "42")
     assert code == 1 and "dictionary" in err
     code, _, err = run(capsys, "detect")

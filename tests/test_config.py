@@ -149,6 +149,19 @@ def test_globs_include_exclude(site):
     assert len(select_images(job)[0]) == 3
 
 
+def test_a_job_over_raw_photos_only_says_what_it_skipped(site, capsys):
+    for name in ("DJI_0001.DNG", "DJI_0002.DNG"):
+        (site / "photos" / "day1" / name).write_bytes(b"x")
+    job = write_job(site, BASE)
+    assert main(["run", str(job), "--dry-run"]) == 0  # a dry run lists what it found: nothing, and why
+    _, err = capsys.readouterr()
+    assert "0 photo(s)" in err and "skipped 2 .dng files, which find-gcp cannot decode" in err
+    assert main(["run", str(job), "-q"]) == 1
+    _, err = capsys.readouterr()
+    assert "no photos found in" in err and "skipped 2 .dng files" in err
+    assert not (site / "out").exists()
+
+
 def test_cli_errors_exit_1_with_the_message(site, capsys):
     job = write_job(site, BASE.replace('"photos"', '"fotos"'))
     assert main(["run", str(job)]) == 1

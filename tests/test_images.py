@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from find_gcp.errors import ImageReadError
-from find_gcp.images import decode_gray, discover_images, read_gray
+from find_gcp.images import decode_gray, discover_images, no_photos_message, read_gray
 
 
 def _jpeg(path, shape=(40, 60), value=128):
@@ -30,6 +30,29 @@ def test_discovery_walks_sorted_case_insensitive_skips_hidden(tmp_path):
     rel = [os.path.relpath(p, tmp_path) for p in found]
     assert rel == sorted(rel)
     assert set(rel) == {"b/DJI_0002.JPG", "a/deep/x.jpeg", "a/DJI_0001.jpg", "a/scan.TIF", "a/map.png"}
+    # the files skipped for their ending are counted (the hidden ones are not)
+    assert discover_images([tmp_path]).skipped == ((".dng", 1), (".txt", 1))
+
+
+def test_no_photos_message_names_raw_photos_and_what_else_was_skipped(tmp_path):
+    # a DJI card with only RAW photos: every file is skipped, and the message says why
+    for name in ["DJI_0001.DNG", "DJI_0002.DNG", "DJI_0003.dng", "DJI_0004.MP4", "DJI_0004.SRT", "README"]:
+        (tmp_path / name).write_bytes(b"x")
+    d = discover_images([tmp_path])
+    assert d.images == () and d.skipped == ((".dng", 3), ("", 1), (".mp4", 1), (".srt", 1))
+    message = no_photos_message([tmp_path], d.skipped)
+    assert message.startswith(f"no photos found in {tmp_path} (looked for .jpg .jpeg .png .tif .tiff)")
+    assert "skipped 3 .dng files, which find-gcp cannot decode (camera RAW or HEIF): export them as TIFF" in message
+    assert "also skipped 1 (no ending), 1 .mp4, 1 .srt files" in message
+    # an empty folder, and include/exclude patterns that left nothing
+    assert no_photos_message([tmp_path / "a", tmp_path / "b"], (), filtered=True) == (
+        f"no photos found in {tmp_path / 'a'}, {tmp_path / 'b'} (looked for .jpg .jpeg .png .tif .tiff, "
+        "after include/exclude)")
+    assert no_photos_message(["x"], ((".heic", 1),)).endswith("skipped 1 .heic file, which find-gcp cannot decode "
+                                                            "(camera RAW or HEIF): export them as TIFF (16-bit is "
+                                                            "read at its depth) or JPEG")
+    other = [(f".e{k}", 5 - k) for k in range(5)]
+    assert no_photos_message(["x"], other).endswith("; skipped 5 .e0, 4 .e1, 3 .e2 files, and others")
 
 
 def test_discovery_non_recursive_and_explicit_files(tmp_path):

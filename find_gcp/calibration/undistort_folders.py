@@ -19,11 +19,12 @@ from __future__ import annotations
 
 import logging
 import os
+from collections import Counter
 from dataclasses import dataclass
 from typing import Callable, Dict, Iterable, List, Optional, Sequence, Tuple, Union
 
 from ..errors import CalibrationError, ConfigError, ImageReadError
-from ..images import discover_images, read_problem
+from ..images import discover_images, no_photos_message, read_problem
 from ..types import Problem
 from ..workers import quiet_worker, run_in_pool, worker_count
 from .model import CameraModel
@@ -47,14 +48,17 @@ class UndistortRun:
 def output_paths(names: Sequence[Union[str, "os.PathLike[str]"]], out_dir: Union[str, "os.PathLike[str]"], *,
                  recursive: bool = True) -> Tuple[List[Tuple[str, str]], List[Problem]]:
     """(photo, output path) pairs for ``names`` (photos and folders) and the inputs' problems;
-    ``ConfigError`` when two photos would share an output or an output would replace its photo."""
+    ``ConfigError`` when two photos would share an output or an output would replace its photo,
+    or when ``names`` hold no photo (``find_gcp.images.no_photos_message``)."""
     out_root = os.path.abspath(out_dir)
     pairs: List[Tuple[str, str]] = []
     problems: List[Problem] = []
+    skipped: Counter = Counter()
     for raw in names:
         name = os.fspath(raw)
         found = discover_images([name], recursive=recursive)
         problems.extend(found.problems)
+        skipped.update(dict(found.skipped))
         folder = os.path.isdir(name)
         # an output folder inside the input folder holds the copies of an earlier run
         nested = folder and out_root != os.path.abspath(name) and _inside(out_root, os.path.abspath(name))
@@ -64,6 +68,8 @@ def output_paths(names: Sequence[Union[str, "os.PathLike[str]"]], out_dir: Union
                 continue
             rel = os.path.relpath(photo, name) if folder else os.path.basename(photo)
             pairs.append((photo, os.path.join(out_root, rel)))
+    if not pairs:
+        raise ConfigError(no_photos_message(names, skipped.items()))
     owner: Dict[str, str] = {}
     for photo, dst in pairs:
         if os.path.abspath(photo) == dst:
@@ -90,9 +96,6 @@ def undistort_photos(model: CameraModel, names: Sequence[Union[str, "os.PathLike
     process), each building the remap tables once per photo size. ``progress(done, total)`` is
     called after each photo. The result does not depend on the number of workers."""
     pairs, problems = output_paths(names, out_dir, recursive=recursive)
-    if not pairs:
-        where = ", ".join(os.fspath(n) for n in names)
-        raise ConfigError(f"no photos found in {where} (looked for .jpg .jpeg .png .tif .tiff)")
     undistorter = Undistorter(model, alpha)  # checks alpha here, before any worker starts
     for folder in sorted({os.path.dirname(dst) for _, dst in pairs}):
         os.makedirs(folder, exist_ok=True)

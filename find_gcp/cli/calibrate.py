@@ -13,7 +13,7 @@ from ..calibration.boards import BoardSpec
 from ..calibration.calibrate import MODEL_FLAGS, Calibration, CalibrationSettings, calibrate
 from ..calibration.corners import BoardDetector
 from ..errors import CalibrationError, ConfigError, FindGcpError
-from ..images import discover_images, read_gray
+from ..images import discover_images, no_photos_message, read_gray
 from .board import add_board_flags, board_from_args
 
 logger = logging.getLogger("find_gcp.cli")
@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     for problem in found.problems:
         logger.warning("%s", problem)
     if not found.images:
-        raise ConfigError(f"no photos found in {', '.join(args.names)} (looked for .jpg .jpeg .png .tif .tiff)")
+        raise ConfigError(no_photos_message(args.names, found.skipped))
     detector = BoardDetector(spec)
     views = []
     for path in found.images:

@@ -78,7 +78,7 @@ def dry_run(job: Job, out=None) -> int:
 
     out = out or sys.stdout
     points = read_job_points(job)
-    images, problems = select_images(job)
+    images, problems, skipped = select_images(job)
     cache = ResultCache(job.cache_path, job.detector, readonly=True) if job.cache_path and not job.rebuild else None
     cached = 0
     for path in images:
@@ -107,6 +107,10 @@ def dry_run(job: Job, out=None) -> int:
                   "  GCP reads not checked against the photos' GPS positions (position_check is off)\n")
     for p in problems:
         err.write(f"  problem {p}\n")
+    if not images:
+        from ..images import no_photos_message
+
+        err.write(f"  {no_photos_message(job.inputs, skipped, filtered=bool(job.include or job.exclude))}\n")
     return 0
 
 

@@ -140,3 +140,14 @@ def test_a_16_bit_colour_photo_is_skipped_and_listed_the_rest_written(flight, mo
     kinds = {os.path.basename(p.source): p.kind for p in run.problems}
     assert kinds == {"DJI_0002.JPG": "unreadable", "DJI_0003.TIF": "unwritable"}
     assert not (out / "100MEDIA" / "DJI_0003.TIF").exists()
+
+
+def test_a_folder_of_raw_photos_is_refused_with_what_to_export(model, tmp_path):
+    raw = tmp_path / "raw"
+    raw.mkdir()
+    for name in ["DJI_0001.DNG", "DJI_0002.DNG"]:
+        (raw / name).write_bytes(b"x")
+    with pytest.raises(ConfigError, match=r"no photos found in .*raw .*skipped 2 \.dng files, which find-gcp cannot "
+                                          r"decode \(camera RAW or HEIF\): export them as TIFF"):
+        undistort_photos(model, [raw], tmp_path / "und")
+    assert not (tmp_path / "und").exists()
