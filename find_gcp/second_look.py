@@ -326,7 +326,10 @@ HALF_MIN_PX = 12
 #: quarter-resolution pass is for prints of 40 px and more: the half-resolution window then lies
 #: inside the black square, so only its rim reads dark, and a stone touching the rim breaks it
 #: open; no blob holds a hole. On the strata bench (3 seeds, OpenCV 5.1) 5, 4 and 2 more markers
-#: of 39-56 px with a stone on their quiet zone, none lost, no false read (the same at 7 and 13)
+#: of 39-56 px with a stone on their quiet zone, none lost, no false read (the same at 7 and 13).
+#: Each coarser pass (1/8, 1/16, ... while the photo spans this at that scale) does the
+#: quarter-resolution pass's job at twice its scale: blobs of QUARTER_MIN_PX up to
+#: BLOB_MAX_PX / 4 of its own pixels (:func:`_coarse_passes`)
 QUARTER_MIN_PX = 10
 #: neighbourhood (half-resolution pixels) of the ink-meets-paper test that picks the regions of
 #: the full-resolution pass (the test itself is the blobs': MIN_SHADED_CONTRAST, MAX_INK_RATIO)
@@ -361,8 +364,8 @@ def marker_blobs(gray: np.ndarray, known: Sequence[np.ndarray] = (), half: Optio
     The photo is thresholded (adaptive, :data:`BLOB_WINDOW_PX`) in the regions where ink meets
     paper (:func:`_print_regions`), at full resolution, at half resolution (where the
     window spans twice the ground, for markers whose cells are wider than a full-resolution
-    window) and, in regions large enough, at quarter resolution (:data:`QUARTER_MIN_PX`);
-    contours are traced with their holes (``RETR_CCOMP``). A
+    window) and, in regions large enough, at quarter resolution (:data:`QUARTER_MIN_PX`) and
+    coarser (:func:`_coarse_passes`); contours are traced with their holes (``RETR_CCOMP``). A
     marker's white cells are holes of its dark blob, a sizeable fraction of the blob; ground
     texture rarely has such holes at a marker's scale, so only a few blobs reach Python.
 
@@ -374,20 +377,23 @@ def marker_blobs(gray: np.ndarray, known: Sequence[np.ndarray] = (), half: Optio
         return []
     half = half if half is not None else _half(gray)
     regions = regions if regions is not None else _print_regions(half)
-    coarser = [(2, half, HALF_MIN_PX)]
-    if min(half.shape) >= 2 * QUARTER_MIN_PX:
-        coarser.append((4, _half(half), QUARTER_MIN_PX))
+    coarser = _coarse_passes(half)
     outlines = []
     for c0, r0, c1, r1 in _unexplained(regions, known):
-        for outline in _blobs(gray[r0:r1, c0:c1], 1.0, BLOB_MIN_PX):
+        for outline in _blobs(gray[r0:r1, c0:c1], 1.0, BLOB_MIN_PX, BLOB_MAX_PX):
             outlines.append(outline + (c0, r0))
         span = _span(_ink_box((c0, r0, c1, r1), gray.shape))
-        for scale, small, min_px in coarser:
+        for scale, small, min_px, max_px in coarser:
             if span < scale * min_px - COARSE_SLACK_PX:
                 break  # no blob of this pass, nor of a coarser one, fits
             x0, y0 = c0 // scale, r0 // scale
             crop = small[y0:(r1 + scale - 1) // scale, x0:(c1 + scale - 1) // scale]
-            for outline in _blobs(crop, float(scale), min_px):
+            if 3 * min(crop.shape) < min_px:
+                # no blob of this pass fits (_blobs: at most 3 times as long as wide); a thin
+                # region along the photo's edge (the black border of an undistorted photo) may
+                # even lie in the last pixels, which a coarse level does not hold
+                continue
+            for outline in _blobs(crop, float(scale), min_px, max_px):
                 # a coarse pixel's centre is the middle of the scale x scale full-resolution pixels it averages
                 outlines.append((outline + (x0, y0)) * scale + (scale - 1) / 2)
     return outlines
@@ -421,6 +427,25 @@ def _span(box: Box) -> int:
 
 def _half(gray: np.ndarray) -> np.ndarray:
     return cv2.resize(gray, (gray.shape[1] // 2, gray.shape[0] // 2), interpolation=cv2.INTER_AREA)
+
+
+def _coarse_passes(half: np.ndarray) -> List[Tuple[int, np.ndarray, float, float]]:
+    """(scale, the photo at 1 / scale, smallest and largest blob in its pixels) of the blob
+    passes coarser than full resolution: half resolution (:data:`HALF_MIN_PX` up to
+    :data:`BLOB_MAX_PX` of full-resolution pixels), then quarter, eighth, ... resolution while
+    the photo spans :data:`QUARTER_MIN_PX` there, each taking blobs of the same size in
+    its own pixels: a print twice as large is the same blob one level coarser. On the strata
+    bench's scenes with 60-250 px prints (3x3, OpenCV 5.1, ``--sides 60-100,100-160,160-250``)
+    passes up to quarter resolution alone found 159 of 171 markers on 35 photos of seed 7 (11 of
+    the 12 missed had a stone on the quiet zone, 10 of them over 120 px), and these 168; 272 ->
+    290 of 295 on 56 photos of seed 8; no false read in either. On the default bench's saved
+    scenes the same reads, one more on 3x3 seed 1."""
+    passes = [(2, half, float(HALF_MIN_PX), BLOB_MAX_PX / 2.0)]
+    scale, small = 2, half
+    while min(small.shape) >= 2 * QUARTER_MIN_PX:  # the next level spans a smallest blob
+        scale, small = 2 * scale, _half(small)
+        passes.append((scale, small, float(QUARTER_MIN_PX), BLOB_MAX_PX / 4.0))
+    return passes
 
 
 def _unexplained(regions: Sequence[Box], known: Sequence[np.ndarray]) -> List[Box]:
@@ -472,8 +497,9 @@ def _print_regions(half: np.ndarray) -> List[Box]:
     return boxes
 
 
-def _blobs(gray: np.ndarray, scale: float, min_px: float) -> List[np.ndarray]:
-    """:func:`marker_blobs` at one resolution; outlines in that resolution's pixels."""
+def _blobs(gray: np.ndarray, scale: float, min_px: float, max_px: float) -> List[np.ndarray]:
+    """:func:`marker_blobs` at one resolution (1 / ``scale``), of blobs whose bounding box spans
+    ``min_px`` to ``max_px`` of its pixels; outlines in those pixels."""
     dark = cv2.adaptiveThreshold(gray, 1, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY_INV, BLOB_WINDOW_PX,
                                  BLOB_CONSTANT)
     contours, hierarchy = cv2.findContours(dark, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
@@ -486,7 +512,7 @@ def _blobs(gray: np.ndarray, scale: float, min_px: float) -> List[np.ndarray]:
     for owner in np.unique(parent[holes]).tolist():
         x, y, w, h = cv2.boundingRect(contours[owner])
         size = max(w, h)
-        if min_px <= size and size * scale <= BLOB_MAX_PX and size <= 3 * min(w, h):
+        if min_px <= size <= max_px and size <= 3 * min(w, h):
             candidates[owner] = (x, y, w, h)
     biggest: dict = {}
     is_candidate = np.zeros(len(contours), dtype=bool)

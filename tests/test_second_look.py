@@ -118,13 +118,15 @@ def test_sample_flight_every_visible_marker_found_only_with_the_second_look(samp
 
 def _scene(seed, *, stones=False, lookalikes=0, n_markers=6, side_px=(22, 34), blur_sigma=0.6, grey_prints=True,
            sun_burn=0.0, big_stones=False, dictionary="DICT_3X3_32", foreign=("DICT_4X4_50", "DICT_5X5_50"),
-           shade=0.0):
+           shade=0.0, at=None):
     """A nadir photo of grey and white markers, ids 0.. (white only without ``grey_prints``),
     optionally stones on their quiet zones and look-alikes of every kind on the ground (the
     "foreign" ones markers of the ``foreign`` dictionaries: leave out any that shares the survey's codes).
     ``big_stones``: each stone dark and 2.4 cells in radius, out across the quiet zone from the
     middle of one edge and a tenth of a cell into the black border, like the strata bench's.
-    ``shade``: the whole photo in a shadow taking this share of the light."""
+    ``shade``: the whole photo in a shadow taking this share of the light. ``at``: the markers'
+    (x, y) on the ground, metres from the middle of the photo (25 px each), instead of a grid of
+    3 x 2 places 15 m apart."""
     from find_gcp.synthetic.camera import Camera
     from find_gcp.synthetic.clutter import LOOKALIKE_KINDS, Stone, random_lookalike
     from find_gcp.synthetic.markers import MarkerSpec
@@ -136,7 +138,7 @@ def _scene(seed, *, stones=False, lookalikes=0, n_markers=6, side_px=(22, 34), b
     specs, occluders, fakes = [], [], []
     for k in range(n_markers):
         side = float(rng.uniform(*side_px)) * gsd
-        x, y = -15 + (k % 3) * 15, -7 + (k // 3) * 14
+        x, y = at[k] if at is not None else (-15 + (k % 3) * 15, -7 + (k // 3) * 14)
         grey = grey_prints and k % 2 == 0
         spec = MarkerSpec(k, x, y, side_m=side, rotation_deg=float(rng.uniform(0, 360)), dictionary=dictionary,
                           white=95.0 if grey else 235.0, quiet_zone_cells=2.0 if grey else 1.0)
@@ -249,6 +251,42 @@ def test_large_prints_with_a_big_stone_on_the_quiet_zone_are_found_at_quarter_re
     without = found()
     total = sum(len(view.visible_markers()) for _, view in scenes)
     assert with_quarter == total and without <= total - 3, (with_quarter, without, total)
+
+
+def test_prints_of_100_to_200_px_with_a_big_stone_on_the_quiet_zone_are_found_at_coarser_resolutions(monkeypatch):
+    # a low flight's or a handheld photo's prints: a blob of the print with its stone spans
+    # 200-400 px, past the quarter-resolution pass's largest blob (150 px); each halving of
+    # the photo takes blobs twice as large (second_look._coarse_passes)
+    drone = Detector(build_config(dictionary=99))
+    scenes = [_scene(seed, stones=True, big_stones=True, side_px=(100, 200), n_markers=2, at=[(-9.0, 0.0), (9.0, 0.0)],
+                     blur_sigma=0.6 + 0.6 * (seed % 2)) for seed in range(1, 9)]
+    assert all(len(view.visible_markers()) == 2 for _, view in scenes)
+
+    def found():
+        right = 0
+        for gray, view in scenes:
+            good, false = _matches(drone.detect(gray).detections, view)
+            assert not false
+            right += len(good)
+        return right
+
+    with_pyramid = found()
+    passes = second_look._coarse_passes
+    monkeypatch.setattr(second_look, "_coarse_passes", lambda half: [p for p in passes(half) if p[0] <= 4])
+    up_to_quarter = found()
+    assert with_pyramid >= 15 and up_to_quarter <= 8, (with_pyramid, up_to_quarter)  # 15 and 3 of 16
+
+
+def test_a_thin_region_along_the_photos_edge_is_left_to_the_levels_that_hold_it():
+    # an undistorted photo's black border (alpha 1) meets the ground all along the right edge:
+    # one print region 900 px tall in the last 35 columns, which the 1/64 level (18 columns,
+    # 1152 px) does not hold; it once crashed the blob pass (an empty crop)
+    rng = np.random.default_rng(0)
+    gray = np.clip(rng.normal(140, 3, (900, 1200)), 0, 255).astype(np.uint8)
+    gray[:, -10:] = 0
+    assert [scale for scale, *_ in second_look._coarse_passes(second_look._half(gray))] == [2, 4, 8, 16, 32, 64]
+    assert second_look.marker_blobs(gray) == []
+    assert Detector(build_config(dictionary="DICT_4X4_100")).detect(gray).detections == ()
 
 
 def test_lookalikes_give_no_ids_but_do_without_the_bars():
