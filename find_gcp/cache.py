@@ -59,8 +59,9 @@ logger = logging.getLogger(__name__)
 #: the photo's own blur; 29: no blurrier search in photos whose reads show them sharp; 30: reads
 #: placed in their blur only where the fit gains; 31: 16-bit and float photos stretched to 8 bits,
 #: no longer cut to their high byte; 32: prints in deep shade read in a stretched copy;
-#: 33: blob passes at 1/8, 1/16, ... resolution for prints over 150 px)
-CACHE_VERSION = 33
+#: 33: blob passes at 1/8, 1/16, ... resolution for prints over 150 px; 34: prints with cells
+#: over 16 px aligned and judged in their crop shrunk to 16 px per cell)
+CACHE_VERSION = 34
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]

@@ -8,7 +8,8 @@ says where it lies. So the marker's cell pattern, with a strip of its quiet zone
 a template (:mod:`find_gcp.template`) and aligned to the photo with a homography, maximising the
 enhanced correlation coefficient (Evangelidis & Psarakis 2008, ``cv2.findTransformECC``). ECC is
 invariant to brightness and contrast, so grey prints, shadow and burnt whites need no level
-estimates.
+estimates. A print whose cells span more than :data:`COARSEN_CELL_PX` photo pixels is aligned and
+judged in its crop shrunk to that many per cell.
 
 The fit is then measured photometrically: the photo, warped into the template's frame, is
 regressed on the template (``photo = black + contrast * template``, both allowed to vary
@@ -470,16 +471,20 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
     unrefined = Alignment(quad, False, math.nan, math.nan, math.nan, 0.0)
     if not (cell_px > 0.5 and np.all(np.isfinite(quad))):
         return unrefined
-    p = _template_px(cell_px)
-    template, strip, data, design = _template(np.ascontiguousarray(cells, dtype=bool).tobytes(), n, p,
-                                              blur_key(blur_px, p, cell_px), border_bits)
-
     crop, origin = _marker_crop(gray, quad, cell_px)
     if min(crop.shape) < 4:
         return unrefined
     c0, r0 = origin
-    src = square_in_template(n, p)
     local = quad - [c0, r0]
+    crop, zoom = _coarsened(crop, cell_px)
+    if zoom is not None:
+        local = (local + 0.5) * zoom - 0.5
+        cell_px *= float(np.mean(zoom))
+        blur_px = math.hypot(blur_px * float(np.mean(zoom)), AREA_BLUR_PX)
+    p = _template_px(cell_px)
+    template, strip, data, design = _template(np.ascontiguousarray(cells, dtype=bool).tobytes(), n, p,
+                                              blur_key(blur_px, p, cell_px), border_bits)
+    src = square_in_template(n, p)
     # OpenCV's polygon sometimes cuts or stretches one corner by a cell (a grey quiet zone, a
     # stone); if its quad does not align, each corner in turn is replaced by the parallelogram
     # completion of the other three.
@@ -530,8 +535,10 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
                 W, correlation, data_fraction, fraction = _judged_in_band(
                     crop, n, template, strip, src, W, keep, data, design, cell_px, correlation,
                     (data_fraction, fraction), (misfit_bar, residual_bar), place, coarse)
-            refined = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W).reshape(4, 2) + [c0, r0]
-            return Alignment(refined, True, correlation, contrast, fraction, occluded, data_fraction)
+            refined = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W).reshape(4, 2)
+            if zoom is not None:
+                refined = (refined + 0.5) / zoom - 0.5
+            return Alignment(refined + [c0, r0], True, correlation, contrast, fraction, occluded, data_fraction)
     W0 = cv2.getPerspectiveTransform(src.astype(np.float32), local.astype(np.float32))
     return _measured(unrefined, crop, template, W0, data, design)
 
@@ -844,6 +851,31 @@ def _judged_in_band(crop: np.ndarray, n: int, template: np.ndarray, strip: np.nd
                 break
             W, correlation = run[0], run[1]
     return W, correlation, cell, fraction
+
+
+#: a marker whose cells span more photo pixels than this is aligned and judged in its crop
+#: shrunk to this many per cell (``cv2.INTER_AREA``): the template has at most MAX_PX_PER_CELL,
+#: and ECC samples the photo at the template's pixels, so it would see the edges of a 40 px cell
+#: at one photo pixel in five. On the strata bench's scenes with larger prints (3x3, OpenCV 5.1,
+#: ``--sides 60-100,100-160,160-250``, 35 photos of seed 7) the centre RMS went 0.116 -> 0.059 px
+#: (100-160 px 0.180 -> 0.078, over 160 px 0.293 -> 0.084), the same 168 of 171 markers; on 21
+#: 12 MP photos of 200-400 px prints (seed 8) 0.618 -> 0.114 px, 98 of 102 both. Shrunk to 12 px
+#: per cell 0.060 px, to 8 px 0.082; at 16 the strata bench's own prints (up to 12 px per cell)
+#: are aligned as before
+COARSEN_CELL_PX = 2.0 * MAX_PX_PER_CELL
+#: the blur (sigma, shrunk pixels) of INTER_AREA's averaging: a box one pixel wide
+AREA_BLUR_PX = 0.3
+
+
+def _coarsened(crop: np.ndarray, cell_px: float) -> Tuple[np.ndarray, Optional[np.ndarray]]:
+    """(``crop`` shrunk so that a cell spans :data:`COARSEN_CELL_PX` pixels, the (x, y) zoom:
+    shrunk pixels per crop pixel), or (``crop``, None) for cells no larger than that. A crop
+    pixel's centre ``x`` lies at ``(x + 0.5) * zoom - 0.5`` in the shrunk crop."""
+    if cell_px <= COARSEN_CELL_PX:
+        return crop, None
+    h, w = crop.shape
+    size = (max(int(round(w * COARSEN_CELL_PX / cell_px)), 4), max(int(round(h * COARSEN_CELL_PX / cell_px)), 4))
+    return cv2.resize(crop, size, interpolation=cv2.INTER_AREA), np.array([size[0] / w, size[1] / h])
 
 
 def _completed(quad: np.ndarray, k: int) -> np.ndarray:

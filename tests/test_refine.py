@@ -6,6 +6,7 @@ import pytest
 
 from find_gcp.detect import quad_centre
 from find_gcp.dictionaries import marker_cells, spot_like
+from find_gcp import refine
 from find_gcp.refine import align_marker
 from find_gcp.synthetic.effects import SUN_BURN, Effects
 from find_gcp.synthetic.scene import render_marker_patch
@@ -14,8 +15,8 @@ from edge_prints import print_across_a_band, print_across_an_edge, print_beside_
 
 
 def patch(side, centre, marker_id, *, white=235.0, quiet=1.0, burn=0.0, blur=0.7, rotation=21.0, tilt=(0.06, -0.04),
-          seed=0, background="textured"):
-    view = render_marker_patch(side, centre, size=(120, 120), marker_id=marker_id, dictionary="DICT_3X3_32",
+          seed=0, background="textured", size=(120, 120)):
+    view = render_marker_patch(side, centre, size=size, marker_id=marker_id, dictionary="DICT_3X3_32",
                                rotation_deg=rotation, tilt=tilt, white=white, quiet_zone_cells=quiet,
                                background=background,
                                effects=Effects(blur_sigma=blur, noise_sigma=2.0, sun_burn=burn, jpeg_quality=90),
@@ -45,6 +46,28 @@ def test_centre_within_a_twentieth_of_a_pixel(side, white, quiet):
         assert a.correlation > 0.95 and a.residual < 0.1
         assert a.contrast == pytest.approx(white - 20.0, rel=0.15)
     assert max(errors) < 0.05, errors
+
+
+@pytest.mark.parametrize("white, quiet", [(95.0, 2.0), (235.0, 1.0)])
+def test_large_prints_are_centred_in_their_crop_shrunk_to_the_templates_scale(white, quiet, monkeypatch):
+    # a low flight's or a handheld photo's prints: cells of 25-50 px, where the template has at
+    # most 8 (refine.COARSEN_CELL_PX)
+    def errors():
+        out = []
+        for k, side in enumerate((125, 160, 200, 250)):
+            centre = (279.5 + 0.37 * k, 280.2 - 0.23 * k)
+            img, truth = patch(side, centre, 3 + 7 * k, white=white, quiet=quiet, rotation=13 + 71 * k, seed=k,
+                               size=(560, 560))
+            a = align_marker(img, jitter(truth.corners, 0.3 * side / 5, seed=k), marker_cells("DICT_3X3_32",
+                                                                                           truth.marker_id))
+            assert a.refined
+            out.append(np.hypot(*np.subtract(quad_centre(a.corners), truth.centre)))
+        return np.array(out)
+
+    shrunk = errors()
+    monkeypatch.setattr(refine, "COARSEN_CELL_PX", np.inf)
+    sampled = errors()
+    assert shrunk.max() < 0.05 and sampled.max() > 0.3, (shrunk, sampled)  # 0.015 against 0.8-1.0 px
 
 
 def test_burnt_print_is_still_centred():
