@@ -172,6 +172,17 @@ def _matches(detections, view):
     return good, [d for d in detections if d not in good]
 
 
+def _right(detector, scenes):
+    """How many markers of ``scenes`` (``_scene``'s) ``detector`` finds at their centres; nothing
+    else may be found."""
+    right = 0
+    for gray, view in scenes:
+        good, false = _matches(detector.detect(gray).detections, view)
+        assert not false, false
+        right += len(good)
+    return right
+
+
 def test_stones_on_the_quiet_zone_do_not_hide_markers():
     drone = Detector(build_config(dictionary=99))
     plain = Detector(build_config(dictionary=99, overrides={"secondLook": False}))
@@ -193,19 +204,10 @@ def test_grey_prints_in_the_shade_with_a_stone_on_the_quiet_zone_are_found(monke
     # second look at all (second_look.MIN_SHADED_CONTRAST)
     drone = Detector(build_config(dictionary=99))
     scenes = [_scene(seed, stones=True, big_stones=True, shade=0.5, side_px=(30, 50)) for seed in range(1, 7)]
-
-    def found():
-        right = 0
-        for gray, view in scenes:
-            good, bad = _matches(drone.detect(gray).detections, view)
-            assert not bad, bad
-            right += len(good)
-        return right
-
-    now = found()
+    now = _right(drone, scenes)
     assert now >= 33, now  # 34 of 36 (half of them grey; OpenCV 5.1)
     monkeypatch.setattr(second_look, "MIN_SHADED_CONTRAST", 45)
-    assert found() <= now - 2  # 31
+    assert _right(drone, scenes) <= now - 2  # 31
 
 
 def test_burnt_white_prints_with_a_stone_across_the_quiet_zone_are_found_by_their_paper(monkeypatch):
@@ -237,18 +239,9 @@ def test_large_prints_with_a_big_stone_on_the_quiet_zone_are_found_at_quarter_re
     # black square, only its rim reads dark, and the stone breaks the rim open
     drone = Detector(build_config(dictionary=99))
     scenes = [_scene(seed, stones=True, big_stones=True, side_px=(42, 58), blur_sigma=1.2) for seed in range(1, 13)]
-
-    def found():
-        right = 0
-        for gray, view in scenes:
-            good, false = _matches(drone.detect(gray).detections, view)
-            assert not false
-            right += len(good)
-        return right
-
-    with_quarter = found()
+    with_quarter = _right(drone, scenes)
     monkeypatch.setattr(second_look, "QUARTER_MIN_PX", 10 ** 6)
-    without = found()
+    without = _right(drone, scenes)
     total = sum(len(view.visible_markers()) for _, view in scenes)
     assert with_quarter == total and without <= total - 3, (with_quarter, without, total)
 
@@ -261,19 +254,10 @@ def test_prints_of_100_to_200_px_with_a_big_stone_on_the_quiet_zone_are_found_at
     scenes = [_scene(seed, stones=True, big_stones=True, side_px=(100, 200), n_markers=2, at=[(-9.0, 0.0), (9.0, 0.0)],
                      blur_sigma=0.6 + 0.6 * (seed % 2)) for seed in range(1, 9)]
     assert all(len(view.visible_markers()) == 2 for _, view in scenes)
-
-    def found():
-        right = 0
-        for gray, view in scenes:
-            good, false = _matches(drone.detect(gray).detections, view)
-            assert not false
-            right += len(good)
-        return right
-
-    with_pyramid = found()
+    with_pyramid = _right(drone, scenes)
     passes = second_look._coarse_passes
     monkeypatch.setattr(second_look, "_coarse_passes", lambda half: [p for p in passes(half) if p[0] <= 4])
-    up_to_quarter = found()
+    up_to_quarter = _right(drone, scenes)
     assert with_pyramid >= 15 and up_to_quarter <= 8, (with_pyramid, up_to_quarter)  # 15 and 3 of 16
 
 
