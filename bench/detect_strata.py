@@ -7,6 +7,7 @@ false detections, centre error, time per megapixel, and a block of targets with 
     python bench/detect_strata.py                  # 160 photos + 40 negatives, ~4 min on 2 cores
     python bench/detect_strata.py --quick          # 16 photos + 4 negatives, a smoke test (< 1 min)
     python bench/detect_strata.py --scenes 300 --seed 2 --save /tmp/strata   # more, and keep them
+    python bench/detect_strata.py --sides 60-100,100-160,160-250   # a low flight's larger prints
 
 ``--save DIR`` writes each photo as PNG (lossless: exactly the pixels both methods saw, after
 the JPEG round trip), its truth and strata as JSON, and ``DIR/missed/`` crops (x4) of every
@@ -220,10 +221,11 @@ def _shadow(rng, cam: Camera, specs: Sequence[MarkerSpec], darkness: Tuple[float
 
 
 def compose(k: int, seed: int, dictionary: str, size: Tuple[int, int], negative: Optional[bool] = None,
-            shade: Tuple[float, float] = SHADE_DARKNESS):
+            shade: Tuple[float, float] = SHADE_DARKNESS, sides: Sequence[Tuple[float, float]] = SIDE_BINS):
     """Everything of scene ``k``: camera, specs with their labels, stones, look-alikes, effects.
     Every :data:`NEGATIVE_EVERY`-th scene is a negative, or as ``negative`` says; ``shade``: the
-    range of a shadow's darkness (:data:`SHADE_DARKNESS`)."""
+    range of a shadow's darkness (:data:`SHADE_DARKNESS`); ``sides``: the bins of the markers'
+    sides in pixels (:data:`SIDE_BINS`)."""
     rng = np.random.default_rng([seed, k])
     w, h = size
     if negative is None:
@@ -242,7 +244,7 @@ def compose(k: int, seed: int, dictionary: str, size: Tuple[int, int], negative:
     n_markers = 0 if negative else int(rng.integers(12, 17))
     n_cells = len(marker_cells(dictionary, 0))
     for i, marker_id in enumerate(rng.permutation(sorted(SURVEY_IDS))[:n_markers]):
-        lo, hi = SIDE_BINS[(k + i) % len(SIDE_BINS)]
+        lo, hi = sides[(k + i) % len(sides)]
         side_px = rng.uniform(lo + 0.1, hi - 0.1)
         paper = "grey" if rng.random() < 0.5 else "white"
         black, white, q = PRINTS[paper]
@@ -311,11 +313,12 @@ def compose(k: int, seed: int, dictionary: str, size: Tuple[int, int], negative:
 def make_scene(args: tuple) -> Scene:
     """Render scene ``k`` (in a worker process) and return its gray array and truth; an
     ``extra`` scene is a negative whatever its index. ``args``: (k, seed, dictionary, size, save,
-    extra[, shade darkness range])."""
+    extra[, shade darkness range[, side bins]])."""
     k, seed, dictionary, size, save, extra = args[:6]
     shade = args[6] if len(args) > 6 else SHADE_DARKNESS
+    sides = args[7] if len(args) > 7 else SIDE_BINS
     cam, ground, specs, labels, stones, lookalikes, effects, cond = compose(k, seed, dictionary, size,
-                                                                          True if extra else None, shade)
+                                                                          True if extra else None, shade, sides)
     view = render_view(cam, specs, seed=seed * 1000 + k, ground=ground, effects=effects, occluders=stones,
                        lookalikes=lookalikes)
     light = np.ones((cam.height, cam.width), np.float32)
@@ -345,9 +348,10 @@ def _init_worker() -> None:
 
 
 def render_all(n: int, extra: int, seed: int, dictionary: str, size, save: Optional[str], jobs: int,
-               shade: Tuple[float, float] = SHADE_DARKNESS) -> List[Scene]:
+               shade: Tuple[float, float] = SHADE_DARKNESS, sides: Sequence[Tuple[float, float]] = SIDE_BINS,
+               ) -> List[Scene]:
     """Scenes 0..n-1 of the mix, then ``extra`` negatives (indices n..n+extra-1)."""
-    tasks = [(k, seed, dictionary, size, save, k >= n, shade) for k in range(n + extra)]
+    tasks = [(k, seed, dictionary, size, save, k >= n, shade, tuple(sides)) for k in range(n + extra)]
     if jobs <= 1:
         return [make_scene(t) for t in tasks]
     with multiprocessing.get_context("spawn").Pool(jobs, initializer=_init_worker) as pool:
@@ -454,19 +458,20 @@ def _where(scene: Scene, marker_id: int, col: float, row: float) -> str:
     return "ground or stone"
 
 
-def _bin(side: float) -> str:
-    for lo, hi in SIDE_BINS:
+def _bin(side: float, sides: Sequence[Tuple[float, float]] = SIDE_BINS) -> str:
+    for lo, hi in sides:
         if side < hi:
-            return f"{lo}-{hi} px"
-    lo, hi = SIDE_BINS[-1]
-    return f"{lo}-{hi} px"
+            return f"{lo:g}-{hi:g} px"
+    lo, hi = sides[-1]
+    return f"{lo:g}-{hi:g} px"
 
 
-def strata(truths: Sequence[Truth]) -> List[Tuple[str, np.ndarray]]:
+def strata(truths: Sequence[Truth], sides: Sequence[Tuple[float, float]] = SIDE_BINS) -> List[Tuple[str, np.ndarray]]:
     """(label, boolean mask over the visible truths) of every stratum reported."""
     col = lambda f: np.array([f(t) for t in truths], dtype=bool)  # noqa: E731
     rows = [("all markers", col(lambda t: True))]
-    rows += [(f"side {lo}-{hi} px", col(lambda t, b=f"{lo}-{hi} px": _bin(t.side_px) == b)) for lo, hi in SIDE_BINS]
+    rows += [(f"side {lo:g}-{hi:g} px", col(lambda t, b=f"{lo:g}-{hi:g} px": _bin(t.side_px, sides) == b))
+             for lo, hi in sides]
     rows += [(f"print {p}", col(lambda t, p=p: t.paper == p)) for p in PRINTS]
     rows += [(f"burn {b}", col(lambda t, b=b: t.burn == b)) for b in BURNS]
     rows += [(f"burn {b}, {p} print", col(lambda t, b=b, p=p: t.burn == b and t.paper == p))
@@ -493,7 +498,7 @@ def _line(label: str, a, b, fmt: str = "{:>14.3f}") -> None:
 
 
 def report(scenes: Sequence[Scene], scores: Dict[str, Score], times: Dict[str, float], size, t_render: float,
-           repeats: int) -> None:
+           repeats: int, sides: Sequence[Tuple[float, float]] = SIDE_BINS) -> None:
     base, ours = scores["baseline"], scores["find-gcp"]
     truths = [t for s in scenes for t in s.truths if t.visible]
     found = {n: np.array([h is not None for h in sc.hits], dtype=bool) for n, sc in scores.items()}
@@ -506,7 +511,7 @@ def report(scenes: Sequence[Scene], scores: Dict[str, Score], times: Dict[str, f
     print(f"\nrecall per stratum (visible survey markers in {len(mix) - len(negatives & in_mix)} scenes)")
     print(f"{'stratum':44}{'n':>6}  {'baseline':>14}  {'find-gcp':>14}  {'diff':>7}")
     recall, below = {}, []
-    masks = dict(strata(truths))  # label -> mask over the truths, in the order printed
+    masks = dict(strata(truths, sides))  # label -> mask over the truths, in the order printed
     for label, mask in masks.items():
         n = int(mask.sum())
         (kb, rb), (ko, ro) = ((int(found[m][mask].sum()), found[m][mask].mean() if n else math.nan)
@@ -551,9 +556,9 @@ def report(scenes: Sequence[Scene], scores: Dict[str, Score], times: Dict[str, f
                 for n, sc in (("baseline", base), ("find-gcp", ours))]
         _line(label, *bias, "{:>+14.3f}")
     _line(f"RMS on markers both found (n={int(both.sum())})", rms(base, both), rms(ours, both))
-    for lo, hi in SIDE_BINS:
-        mask = [_bin(t.side_px) == f"{lo}-{hi} px" for t in truths]
-        _line(f"RMS side {lo}-{hi} px", rms(base, mask), rms(ours, mask))
+    for lo, hi in sides:
+        mask = [_bin(t.side_px, sides) == f"{lo:g}-{hi:g} px" for t in truths]
+        _line(f"RMS side {lo:g}-{hi:g} px", rms(base, mask), rms(ours, mask))
     for shadow in ("none", "in shadow", "edge across"):
         mask = [t.shadow == shadow for t in truths]
         _line(f"RMS shadow {shadow}", rms(base, mask), rms(ours, mask))
@@ -568,7 +573,7 @@ def report(scenes: Sequence[Scene], scores: Dict[str, Score], times: Dict[str, f
     r16 = recall["TARGET side >= 16 px, not strongly burnt"][1]
     r12 = recall["TARGET side 12-16 px"][1]
     rb, ro = recall["TARGET strongly burnt white"]
-    gain = ro / rb if rb > 0 else math.inf
+    gain = ro / rb if rb > 0 else math.inf if ro > 0 else math.nan
     centre = rms(ours, everywhere)
     coord_false = per_100_images(ours.false, in_file)
     neg_false = on_negatives(ours.false)
@@ -600,7 +605,9 @@ def report(scenes: Sequence[Scene], scores: Dict[str, Score], times: Dict[str, f
     print("\ntargets (find-gcp)")
     print(f"{'':44}{'measured':>10}  {'target':>9}")
     for label, value, target, ok in targets:
-        print(f"{label:44}{value:>10}  {target:>9}  {'PASS' if ok else 'FAIL'}")
+        if value in ("nan", "nanx"):  # no marker of that stratum (--sides)
+            value, ok = "-", None
+        print(f"{label:44}{value:>10}  {target:>9}  {'n/a' if ok is None else 'PASS' if ok else 'FAIL'}")
     if below:
         print("  below the baseline: " + "; ".join(below))
     if negatives:
@@ -642,6 +649,9 @@ def main(argv=None) -> int:
     ap.add_argument("--size", default="1600x1200", help="photo size WxH")
     ap.add_argument("--shade-darkness", default="{}-{}".format(*SHADE_DARKNESS), metavar="LO-HI",
                     help="share of the light a shadow takes (default %(default)s; 0.8-0.93: full shade on a sunny day)")
+    ap.add_argument("--sides", default=",".join(f"{lo}-{hi}" for lo, hi in SIDE_BINS), metavar="LO-HI,...",
+                    help="bins of the markers' sides in pixels, drawn evenly (default %%(default)s; "
+                         "60-100,100-160,160-250: a low flight's or a handheld photo's prints)")
     ap.add_argument("--save", type=Path, help="write the scenes (PNG), their truth (JSON) and crops of misses here")
     ap.add_argument("--jobs", type=int, default=2, help="rendering processes (at most 2)")
     ap.add_argument("--repeats", type=int, default=None, help="timed runs per image and method (default 3, --quick 2)")
@@ -655,6 +665,13 @@ def main(argv=None) -> int:
     shade = tuple(float(v) for v in a.shade_darkness.split("-"))
     if len(shade) != 2 or not 0 <= shade[0] <= shade[1] < 1:
         ap.error(f"--shade-darkness: expected LO-HI with 0 <= LO <= HI < 1, got {a.shade_darkness}")
+    try:
+        sides = tuple(tuple(float(v) for v in b.split("-")) for b in a.sides.split(","))
+    except ValueError:
+        sides = ((-1.0, -1.0),)
+    if not all(len(b) == 2 and 0 < b[0] < b[1] for b in sides):
+        ap.error(f"--sides: expected bins LO-HI,... with 0 < LO < HI, got {a.sides}")
+    sides = tuple((int(lo) if lo.is_integer() else lo, int(hi) if hi.is_integer() else hi) for lo, hi in sides)
     dictionary = resolve_name(a.dictionary)
     if a.save:
         a.save.mkdir(parents=True, exist_ok=True)
@@ -664,10 +681,11 @@ def main(argv=None) -> int:
           f"OpenCV {cv2.__version__}, numpy {np.__version__}")
     print(f"scenes: {n} photos {size[0]}x{size[1]}, seed {a.seed}, dictionary {dictionary}, survey ids "
           f"{min(SURVEY_IDS)}-{max(SURVEY_IDS)}, every {NEGATIVE_EVERY}th photo without markers, "
-          f"and {extra} more without markers; shadows take {shade[0]:g}-{shade[1]:g} of the light")
+          f"and {extra} more without markers; shadows take {shade[0]:g}-{shade[1]:g} of the light; "
+          f"marker sides {', '.join(f'{lo:g}-{hi:g}' for lo, hi in sides)} px")
     t0 = time.perf_counter()
     scenes = render_all(n, extra, a.seed, dictionary, size, str(a.save) if a.save else None, max(1, min(2, a.jobs)),
-                        shade)
+                        shade, sides)
     t_render = time.perf_counter() - t0
 
     cv2.setNumThreads(1)
@@ -676,7 +694,7 @@ def main(argv=None) -> int:
         methods.update((name, find_gcp_method(dictionary, overrides)) for name, overrides in STAGES.items())
     found, times = run_methods(methods, scenes, repeats)
     scores = {name: score(scenes, found[name]) for name in methods}
-    report(scenes, scores, times, size, t_render, repeats)
+    report(scenes, scores, times, size, t_render, repeats, sides)
     if a.save:
         print(f"\nsaved {n + extra} scenes and {save_misses(a.save, scenes, scores)} crops of find-gcp misses to {a.save}")
     print(f"\nwall time {time.perf_counter() - t_start:.0f} s")

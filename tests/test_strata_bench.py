@@ -23,6 +23,19 @@ def test_every_eighth_scene_and_every_extra_one_is_marker_free():
     assert a == b and 12 <= len(a) <= 16
 
 
+def test_marker_sides_are_drawn_over_the_bins_asked_for():
+    sides = ((60, 100), (100, 160), (160, 250))
+    scene = strata.make_scene((2, 1, "DICT_3X3_32", (1600, 1200), None, False, strata.SHADE_DARKNESS, sides))
+    got = [t.side_px for t in scene.truths]
+    assert got and all(60 <= s < 250 for s in got)
+    assert len({strata._bin(s, sides) for s in got}) >= 2
+    labels = [label for label, _ in strata.strata(scene.truths, sides)]
+    assert "side 160-250 px" in labels and "side 9-12 px" not in labels
+    # the default bins leave the scenes as they were
+    assert strata.compose(2, 1, "DICT_3X3_32", (1600, 1200))[2] == strata.compose(
+        2, 1, "DICT_3X3_32", (1600, 1200), sides=strata.SIDE_BINS)[2]
+
+
 def truth(marker_id, centre, side=20.0, visible=True):
     return strata.Truth(marker_id, centre, side, visible, "grey", "none", "normal", "nadir", "none", "none")
 
