@@ -60,8 +60,9 @@ logger = logging.getLogger(__name__)
 #: placed in their blur only where the fit gains; 31: 16-bit and float photos stretched to 8 bits,
 #: no longer cut to their high byte; 32: prints in deep shade read in a stretched copy;
 #: 33: blob passes at 1/8, 1/16, ... resolution for prints over 150 px; 34: prints with cells
-#: over 16 px aligned and judged in their crop shrunk to 16 px per cell)
-CACHE_VERSION = 34
+#: over 16 px aligned and judged in their crop shrunk to 16 px per cell; 35: reads that neither
+#: align nor fit a positive contrast at OpenCV's corners dropped)
+CACHE_VERSION = 35
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]

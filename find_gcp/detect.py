@@ -179,7 +179,10 @@ SMALL_MISFIT_FACTOR = 0.66
 #: seeds 2-5) the 3 true markers of 6905 that did not align misfit 0.40-0.58 at OpenCV's corners;
 #: a light square spot on a grey print that a DICT_4X4_100 survey read as id 17 misfit 6.1.
 #: Not for cells under :data:`UNALIGNED_MIN_CELL_PX`: the template's blur (``PHOTO_BLUR_PX``)
-#: smears cells of a pixel or so into grey, and a sharp 4x4 marker of 6 px misfits 1.6 there
+#: smears cells of a pixel or so into grey, and a sharp 4x4 marker of 6 px misfits 1.6 there.
+#: A template that fits no positive contrast at OpenCV's corners misfits without bound: OpenCV
+#: read a 3x3 id off the glare round a 13 px burnt white print of another id in a noisy photo
+#: (noise 8 grey levels), which was kept unjudged before; dropped, that print was then found
 UNALIGNED_MAX_MISFIT = 1.0
 UNALIGNED_MIN_CELL_PX = 1.5
 

@@ -971,8 +971,13 @@ def fitted_blur(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, border
 
 def _measured(unrefined: Alignment, crop: np.ndarray, template: np.ndarray, W0: np.ndarray,
               data: np.ndarray, design: Tuple[np.ndarray, np.ndarray]) -> Alignment:
-    """OpenCV's corners, with contrast and residuals measured there."""
+    """OpenCV's corners, with contrast and residuals measured there. Where the template lies
+    mostly in the crop and still fits no positive contrast (the photo shows no such print
+    there, or one in reverse), the worst cell's misfit is infinite; where it lies mostly outside,
+    nothing is measured (NaN)."""
     fit = _photometric(crop, template, W0.astype(np.float64), None, data, design)
     if fit is None:
+        if (in_template_frame(crop, W0, template.shape) >= 0).mean() >= 0.5:
+            return Alignment(unrefined.corners, False, math.nan, math.nan, math.nan, 0.0, math.inf)
         return unrefined
     return Alignment(unrefined.corners, False, math.nan, fit[0], fit[1], 0.0, fit[4])

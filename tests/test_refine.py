@@ -1,12 +1,14 @@
 """Template alignment (find_gcp.refine) against the generator's exact truth."""
 
+import math
+
 import cv2
 import numpy as np
 import pytest
 
-from find_gcp.detect import quad_centre
-from find_gcp.dictionaries import marker_cells, spot_like
 from find_gcp import refine
+from find_gcp.detect import Detector, build_config, quad_centre
+from find_gcp.dictionaries import marker_cells, spot_like
 from find_gcp.refine import align_marker
 from find_gcp.synthetic.effects import SUN_BURN, Effects
 from find_gcp.synthetic.scene import render_marker_patch
@@ -68,6 +70,23 @@ def test_large_prints_are_centred_in_their_crop_shrunk_to_the_templates_scale(wh
     monkeypatch.setattr(refine, "COARSEN_CELL_PX", np.inf)
     sampled = errors()
     assert shrunk.max() < 0.05 and sampled.max() > 0.3, (shrunk, sampled)  # 0.015 against 0.8-1.0 px
+
+
+@pytest.mark.parametrize("side", [14, 24, 40])
+def test_a_read_whose_template_fits_no_positive_contrast_is_no_marker(side):
+    # OpenCV once read a 3x3 id off the glare round a small burnt white print (29 px quad, a
+    # 13 px print of another id): the template did not align, and at OpenCV's corners it fitted
+    # no positive contrast, so nothing was measured and the read was kept unjudged. A negative
+    # of a print is such a read: its worst cell now misfits without bound, and it is dropped.
+    img, truth = patch(side, (59.6, 60.3), 6, rotation=17)
+    cells = marker_cells("DICT_3X3_32", 6)
+    assert math.isfinite(align_marker(img, np.asarray(truth.corners), cells).data_residual)
+    negative = 255 - img
+    a = align_marker(negative, np.asarray(truth.corners), cells)
+    assert not a.refined and a.data_residual == math.inf
+    detector = Detector(build_config(preset="drone", dictionary="DICT_3X3_32"))
+    assert detector.measure(img, np.asarray(truth.corners), 6, check_margin=False) is not None
+    assert detector.measure(negative, np.asarray(truth.corners), 6, check_margin=False) is None
 
 
 def test_burnt_print_is_still_centred():
