@@ -668,10 +668,9 @@ def main(argv=None) -> int:
     try:
         sides = tuple(tuple(float(v) for v in b.split("-")) for b in a.sides.split(","))
     except ValueError:
-        sides = ((-1.0, -1.0),)
-    if not all(len(b) == 2 and 0 < b[0] < b[1] for b in sides):
+        sides = ()
+    if not sides or not all(len(b) == 2 and 0 < b[0] < b[1] for b in sides):
         ap.error(f"--sides: expected bins LO-HI,... with 0 < LO < HI, got {a.sides}")
-    sides = tuple((int(lo) if lo.is_integer() else lo, int(hi) if hi.is_integer() else hi) for lo, hi in sides)
     dictionary = resolve_name(a.dictionary)
     if a.save:
         a.save.mkdir(parents=True, exist_ok=True)
