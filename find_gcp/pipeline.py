@@ -357,6 +357,12 @@ def select_images(job) -> Tuple[Tuple[str, ...], Tuple[Problem, ...], Tuple[Tupl
     return kept, discovery.problems, discovery.skipped
 
 
+def no_job_photos(job, skipped: Sequence[Tuple[str, int]]) -> str:
+    """The "no photos found" message for a job whose inputs held none to process, with the
+    endings ``select_images`` skipped."""
+    return no_photos_message(job.inputs, skipped, filtered=bool(job.include or job.exclude))
+
+
 def read_job_points(job) -> Optional[ControlPointSet]:
     if job.coordinates is None:
         return None
@@ -383,7 +389,7 @@ def run(job, progress: Optional[Progress] = None, *, stdout=None) -> JobResult:
     for problem in input_problems:
         logger.warning("%s", problem)
     if not images:
-        raise ConfigError(no_photos_message(job.inputs, skipped, filtered=bool(job.include or job.exclude)))
+        raise ConfigError(no_job_photos(job, skipped))
     results, stats = _process_cached(images, job.detector, workers=job.workers, cache_path=job.cache_path,
                                      rebuild=job.rebuild, progress=progress, compact=True)
     if job.camera is not None and job.camera.undistort_points:

@@ -14,7 +14,7 @@ from typing import Any, Dict
 
 from ..config import Job, load_job
 from ..pipeline import run as run_job
-from ..pipeline import read_job_points, select_images
+from ..pipeline import no_job_photos, read_job_points, select_images
 from ..summary import print_summary
 from .progress import progress_bar, wanted
 
@@ -108,9 +108,7 @@ def dry_run(job: Job, out=None) -> int:
     for p in problems:
         err.write(f"  problem {p}\n")
     if not images:
-        from ..images import no_photos_message
-
-        err.write(f"  {no_photos_message(job.inputs, skipped, filtered=bool(job.include or job.exclude))}\n")
+        err.write(f"  {no_job_photos(job, skipped)}\n")
     return 0
 
 
