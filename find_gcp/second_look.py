@@ -436,8 +436,8 @@ def _coarse_passes(half: np.ndarray) -> List[Tuple[int, np.ndarray, float, float
     the photo spans :data:`QUARTER_MIN_PX` there, each taking blobs of the same size in
     its own pixels: a print twice as large is the same blob one level coarser. On the strata
     bench's scenes with 60-250 px prints (3x3, OpenCV 5.1, ``--sides 60-100,100-160,160-250``)
-    passes up to quarter resolution alone found 159 of 171 markers on 35 photos of seed 7 (11 of
-    the 12 missed had a stone on the quiet zone, 10 of them over 120 px), and these 168; 272 ->
+    passes up to quarter resolution alone found 159 of 171 markers on 35 photos of seed 7 (all 12
+    missed had a stone on the quiet zone, 10 of them were over 120 px), and these 168; 272 ->
     290 of 295 on 56 photos of seed 8; no false read in either. On the default bench's saved
     scenes the same reads, one more on 3x3 seed 1."""
     passes = [(2, half, float(HALF_MIN_PX), BLOB_MAX_PX / 2.0)]
