@@ -157,6 +157,10 @@ def _design(template: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     return basis, gram
 
 
+#: a fit is measured only where at least this share of the template's pixels lands in the photo
+MIN_TEMPLATE_IN_PHOTO = 0.5
+
+
 def _photometric(crop: np.ndarray, template: np.ndarray, W: np.ndarray, keep: Optional[np.ndarray],
                  data: Optional[np.ndarray] = None, design: Optional[Tuple[np.ndarray, np.ndarray]] = None):
     """Regress the photo (warped into template frame) on the template under a light model:
@@ -168,14 +172,15 @@ def _photometric(crop: np.ndarray, template: np.ndarray, W: np.ndarray, keep: Op
 
     Returns (contrast at the centre, residual fraction, per-template-pixel residual in local
     contrast units, valid mask, worst data cell's residual fraction) or None when too few
-    template pixels land in the photo.
+    template pixels land in the photo (:data:`MIN_TEMPLATE_IN_PHOTO`) or the fit has no positive
+    contrast.
     """
     h, w = template.shape
     warped = in_template_frame(crop, W, template.shape)
     valid = warped >= 0
     use = valid if keep is None else (valid & keep)
     n_used = int(use.sum())
-    if n_used < 0.5 * template.size:
+    if n_used < MIN_TEMPLATE_IN_PHOTO * template.size:
         return None
     basis, gram = design if design is not None else _design(template)
     y = warped.reshape(-1).astype(np.float64)
@@ -345,7 +350,7 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
         use &= keep
     use = use.ravel()
     labels = data.ravel()[use]
-    if use.sum() < 0.5 * template.size or not (labels >= 0).any():
+    if use.sum() < MIN_TEMPLATE_IN_PHOTO * template.size or not (labels >= 0).any():
         return math.inf, math.inf, None, None, None
     y = warped.ravel()[use].astype(np.float64)
     basis = (design if design is not None else _design(template))[0]
@@ -971,13 +976,13 @@ def fitted_blur(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, border
 
 def _measured(unrefined: Alignment, crop: np.ndarray, template: np.ndarray, W0: np.ndarray,
               data: np.ndarray, design: Tuple[np.ndarray, np.ndarray]) -> Alignment:
-    """OpenCV's corners, with contrast and residuals measured there. Where the template lies
-    mostly in the crop and still fits no positive contrast (the photo shows no such print
-    there, or one in reverse), the worst cell's misfit is infinite; where it lies mostly outside,
-    nothing is measured (NaN)."""
+    """OpenCV's corners, with contrast and residuals measured there. Where enough of the template
+    lies in the crop (:data:`MIN_TEMPLATE_IN_PHOTO`) and still fits no positive contrast (the
+    photo shows no such print there, or one in reverse), the worst cell's misfit is infinite;
+    where too little does, nothing is measured (NaN)."""
     fit = _photometric(crop, template, W0.astype(np.float64), None, data, design)
     if fit is None:
-        if (in_template_frame(crop, W0, template.shape) >= 0).mean() >= 0.5:
+        if (in_template_frame(crop, W0, template.shape) >= 0).mean() >= MIN_TEMPLATE_IN_PHOTO:
             return Alignment(unrefined.corners, False, math.nan, math.nan, math.nan, 0.0, math.inf)
         return unrefined
     return Alignment(unrefined.corners, False, math.nan, fit[0], fit[1], 0.0, fit[4])
