@@ -364,3 +364,40 @@ def test_placing_a_print_in_its_shadow_moves_it_but_leaves_the_misfits_its_bars_
         assert (placed.data_residual, placed.residual) == (unplaced.data_residual, unplaced.residual)
         moved += float(np.abs(placed.corners - unplaced.corners).max()) > 0.01
     assert moved >= 8, moved  # 11 of 12 by 0.6-2.3 px (OpenCV 5.1 and 4.8)
+
+
+def _full_shade_edge(k):
+    # a grey or white print across the edge of a building's or a tree's shade on a sunny day
+    return print_across_an_edge(4000 + k, k, side=(18, 50), offset=0.3, darkness=(0.8, 0.93), softness=(2, 8),
+                                grey=k % 2 == 0)
+
+
+def _second_look_reads(prints, count, wrong=False):
+    """(reads kept, centre errors px of those kept) of ``count`` prints measured as the second look
+    measures a read (``Detector.measure`` with its residual bar), from a detector's quad (the
+    true corners up to 0.4 px off); ``wrong``: as the print's id plus one instead."""
+    from find_gcp.second_look import MAX_FIT_RESIDUAL
+
+    detector = Detector(build_config(dictionary="DICT_3X3_32"))
+    kept, errors = 0, []
+    for k in range(count):
+        img, truth = prints(k)
+        marker_id = (truth.marker_id + 1) % 32 if wrong else truth.marker_id
+        d = detector.measure(img, jitter(truth.corners, 0.4, seed=2000 + k), marker_id, require_fit=MAX_FIT_RESIDUAL)
+        if d is not None:
+            kept += 1
+            errors.append(math.hypot(d.col - truth.centre[0], d.row - truth.centre[1]))
+    return kept, np.array(errors)
+
+
+def test_a_print_across_the_edge_of_full_shade_is_aligned_in_the_edge_from_its_quad(monkeypatch):
+    # ECC with the plain template runs off across a 90 % edge: the print is aligned from its quad
+    # in the edge that fits it there (refine._aligned_in_shadow_first)
+    kept, errors = _second_look_reads(_full_shade_edge, 24)
+    # most placed as well as in the light; a grey print whose corner lies in the shade less well
+    assert kept >= 18 and np.mean(errors < 0.15) >= 0.75 and errors.max() < 0.7
+    with monkeypatch.context() as m:
+        m.setattr(refine, "_aligned_in_shadow_first", lambda *args: None)
+        assert _second_look_reads(_full_shade_edge, 24)[0] <= 8
+    # no other id of the 3x3 set (one cell apart, often) is taken there for the print
+    assert _second_look_reads(_full_shade_edge, 24, wrong=True)[0] == 0
