@@ -61,8 +61,10 @@ logger = logging.getLogger(__name__)
 #: no longer cut to their high byte; 32: prints in deep shade read in a stretched copy;
 #: 33: blob passes at 1/8, 1/16, ... resolution for prints over 150 px; 34: prints with cells
 #: over 16 px aligned and judged in their crop shrunk to 16 px per cell; 35: reads that neither
-#: align nor fit a positive contrast at OpenCV's corners dropped)
-CACHE_VERSION = 35
+#: align nor fit a positive contrast at OpenCV's corners dropped; 36: reads the plain template
+#: does not align aligned from their quads in a shadow's edge, and prints across the edge of
+#: deep shade read in tiles with the shade's light brought up)
+CACHE_VERSION = 36
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]

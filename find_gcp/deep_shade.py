@@ -19,6 +19,19 @@ in the cut-out saturating white, and smoothed a little against the noise the gai
 cut-out as it reads the photo (OpenCV's detector, its rejected quads, the blob pass's quads);
 the reads are then measured in the photo as it is, like every second-look read. A photo
 without deep shade costs one pass over its pixels for the light map.
+
+Where such shade meets the sun, a print across the edge has cells in both lights, and the
+stretch saturates its sunlit half. So :func:`shade_edges` maps the ground's light at a quarter
+of the photo's size (ink, stones and paper taken out by a closing and an opening), finds where
+it falls under :data:`EDGE_RATIO` of the sunlit level within reach along a run of
+:data:`EDGE_MIN_LENGTH_PX` or more (a shadow's edge; not a dark patch of ground, nor the ground
+round a white print in half shade), and cuts the photo there into tiles in which the shade's
+light is brought up to the sun's, measured at full resolution. The second look reads the tiles
+as it reads the stretched regions; a read there must read as the same id in the light its frame
+shows in the photo (``second_look.reads_in_shadow``): in the tile a white cell deep in the shade
+can still come out dark, and in the 3x3 set that is another id. The read is then aligned in the
+photo in the shadow's edge (``refine``). A photo without such an edge costs the map: 4-5 ms on
+20 MP.
 """
 
 from __future__ import annotations
@@ -100,3 +113,85 @@ def stretched(crop: np.ndarray, mask: np.ndarray) -> Optional[np.ndarray]:
         return None
     out = cv2.GaussianBlur(crop.astype(np.float32) * gain, (0, 0), STRETCH_SMOOTH_PX)
     return np.clip(out, 0, 255).astype(np.uint8)
+
+
+
+#: the map of a shadow's edges: 1/EDGE_SCALE of the photo's size, where the ground's light is
+#: the lightest within EDGE_CLOSE cells, then the darkest within EDGE_OPEN (a closing, which
+#: takes out dark things up to 36 px across, ink and stones, then an opening, which takes out
+#: light ones up to 100 px, paper; a straight step in the light passes both as it is)...
+EDGE_SCALE = 4
+EDGE_CLOSE = 9
+EDGE_OPEN = 25
+#: ... and the sunlit level next to it the ground's lightest within EDGE_LIT cells (120 px)
+EDGE_LIT = 31
+#: a shadow's edge of deep shade: ground at less than this share of the sunlit level within
+#: reach (full shade takes 80-93 % of the light, leaving 7-20 %; the bench's half shade leaves
+#: 45-65 %, a grey stone on light soil about 35 %)...
+EDGE_RATIO = 0.3
+#: ... along a run of at least this many photo pixels (the box of the run's map cells): a dark
+#: patch of ground is shorter, and so is a big stone, whose tiles once placed a 181 px print
+#: lying by it 0.25 px off, where the blob pass places it to 0.03 px
+EDGE_MIN_LENGTH_PX = 400
+#: the photo is read along the edge in tiles of this size (px), each with this much of the
+#: photo around it (px), enough for a 60 px print and its quiet zone lying across a tile's side
+EDGE_TILE_PX = 256
+EDGE_MARGIN_PX = 48
+#: in a tile, the light of pixels under EDGE_GAIN_RATIO of the sunlit level is brought up to it,
+#: by at most EDGE_MAX_GAIN
+EDGE_GAIN_RATIO = 0.6
+EDGE_MAX_GAIN = 15.0
+
+
+def shade_edges(gray: np.ndarray, half: Optional[np.ndarray] = None) -> List[Tuple[Box, np.ndarray]]:
+    """Tiles of an 8-bit photo along the edges of deep shade next to the sun: (box in photo
+    pixels, the tile with the shade's light brought up to the sun's, 8-bit) each; none where
+    no such edge is (most photos: a few ms on 20 MP). ``half``: the photo at half its size
+    (``cv2.INTER_AREA``), when at hand.
+
+    Across such an edge a print's cells lie on both sides of every threshold, in the light
+    and in a shade that takes 80-93 % of it: neither OpenCV nor a stretch of the shade
+    (:func:`stretched`, which saturates the sunlit half) reads it. The edges are found on a
+    map of the ground's light (:data:`EDGE_SCALE`, :data:`EDGE_CLOSE`, :data:`EDGE_OPEN`,
+    :data:`EDGE_LIT`, :data:`EDGE_RATIO`, :data:`EDGE_MIN_LENGTH_PX`). In each tile
+    (:data:`EDGE_TILE_PX`) the ground's light is measured again at full resolution (a
+    closing, where the edge lies to the pixel: a step passes a closing as it is), and the
+    pixels in the shade (:data:`EDGE_GAIN_RATIO`) are brought up to the sunlit level, then
+    smoothed a little as :func:`stretched` does."""
+    h, w = gray.shape
+    sh, sw = h // EDGE_SCALE, w // EDGE_SCALE
+    if min(sh, sw) < EDGE_LIT:
+        return []
+    # the box filter's average of the half-size copy's is the photo's own (for even sizes)
+    small = cv2.resize(gray if half is None else half, (sw, sh), interpolation=cv2.INTER_AREA)
+    ground = cv2.morphologyEx(small, cv2.MORPH_CLOSE, np.ones((EDGE_CLOSE, EDGE_CLOSE), np.uint8))
+    ground = cv2.morphologyEx(ground, cv2.MORPH_OPEN, np.ones((EDGE_OPEN, EDGE_OPEN), np.uint8))
+    lit = cv2.dilate(ground, np.ones((EDGE_LIT, EDGE_LIT), np.uint8))
+    # OpenCV's element-wise operations on the 8-bit maps: numpy's cost several times more
+    edge = cv2.bitwise_and(cv2.compare(ground, cv2.convertScaleAbs(lit, alpha=EDGE_RATIO), cv2.CMP_LT),
+                           cv2.compare(lit, DARK_LIGHT, cv2.CMP_GE))
+    if not cv2.countNonZero(edge):
+        return []
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(edge, connectivity=8)
+    long = np.flatnonzero(np.maximum(stats[1:, 2], stats[1:, 3]) * EDGE_SCALE >= EDGE_MIN_LENGTH_PX) + 1
+    if not len(long):
+        return []
+    rows, cols = np.nonzero(np.isin(labels, long))
+    tiles = sorted(set(zip((rows * EDGE_SCALE) // EDGE_TILE_PX, (cols * EDGE_SCALE) // EDGE_TILE_PX)))
+    lit = lit.astype(np.float32)
+    kernel = np.ones((EDGE_CLOSE * EDGE_SCALE + 1,) * 2, np.uint8)
+    out = []
+    for tr, tc in tiles:
+        r0, c0 = max(0, tr * EDGE_TILE_PX - EDGE_MARGIN_PX), max(0, tc * EDGE_TILE_PX - EDGE_MARGIN_PX)
+        r1, c1 = min(h, (tr + 1) * EDGE_TILE_PX + EDGE_MARGIN_PX), min(w, (tc + 1) * EDGE_TILE_PX + EDGE_MARGIN_PX)
+        # the sunlit level at these pixels' centres, bilinear from the map
+        cols_at, rows_at = np.meshgrid((np.arange(c0, c1, dtype=np.float32) + 0.5) / EDGE_SCALE - 0.5,
+                                       (np.arange(r0, r1, dtype=np.float32) + 0.5) / EDGE_SCALE - 0.5)
+        sunlit = cv2.remap(lit, cols_at, rows_at, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        crop = gray[r0:r1, c0:c1]
+        share = cv2.morphologyEx(crop, cv2.MORPH_CLOSE, kernel).astype(np.float32) / np.maximum(sunlit, 1.0)
+        gain = np.where(share < EDGE_GAIN_RATIO, np.clip(1.0 / np.maximum(share, 1.0 / EDGE_MAX_GAIN), 1.0, EDGE_MAX_GAIN),
+                        1.0).astype(np.float32)
+        image = cv2.GaussianBlur(crop.astype(np.float32) * gain, (0, 0), STRETCH_SMOOTH_PX)
+        out.append(((c0, r0, c1, r1), np.clip(image, 0, 255).astype(np.uint8)))
+    return out

@@ -806,16 +806,19 @@ class Detector:
                  for d in large]
         return float(np.mean(blurs)) < (PHOTO_BLUR_PX + BLURRED_PX) / 2
 
-    def aruco_reads(self, gray: np.ndarray, doubtful: bool = False) -> "OpenCVReads":
+    def aruco_reads(self, gray: np.ndarray, doubtful: bool = False, search_rejected: bool = True) -> "OpenCVReads":
         """OpenCV's reads of ``gray`` and the quads it rejected; with ``doubtful``, the reads
         that hang on a half-light cell, which OpenCV 4.8 takes and 5.x rejects, are set apart
-        alike on both (``find_gcp.opencv_cells``)."""
+        alike on both (``find_gcp.opencv_cells``). ``search_rejected=False`` leaves them out of
+        the reads alike but does not look for 5.x's among the rejected quads (the doubtful list
+        then holds 4.8's alone): for callers that read the rejected quads their own way."""
         raw_corners, raw_ids, raw_rejected = self.aruco.detectMarkers(gray)
         corners, ids = normalise_output(raw_corners, raw_ids)
         rejected = _normalise_rejected(raw_rejected)
         if not doubtful:
             return OpenCVReads(corners, ids, rejected, [])
-        corners, ids, doubtful_reads = split_doubtful(gray, corners, ids, rejected, self.config.dictionary, self._params)
+        corners, ids, doubtful_reads = split_doubtful(gray, corners, ids, rejected if search_rejected else [],
+                                                      self.config.dictionary, self._params)
         if not has_strict_reading():  # what 5.x would have rejected
             rejected = rejected + [read.corners for read in doubtful_reads]
         return OpenCVReads(corners, ids, rejected, doubtful_reads)

@@ -26,7 +26,11 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
    sunny day, where a grey print spans a few grey levels, under every absolute threshold of
    OpenCV's and of this module's) are stretched to the contrast of the light and read as the
    photo is (:func:`deep_shade_reads`: OpenCV's reads, its rejected quads, the blob pass's
-   quads);
+   quads), and so are tiles along the edges of such shade next to the sun, with the shade's
+   light brought up to the sun's (``find_gcp.deep_shade.shade_edges``: a print across the edge
+   has cells in both lights); a read in those must read as the same id in the light its frame
+   shows in the photo (:func:`reads_in_shadow`), and their quads that read as no id are read so
+   last (step 6);
 2. dark blobs that hold light holes (a marker's white cells) are found in one more threshold
    of the photo (:func:`marker_blobs`), whatever their outline; their outlines' long straight
    runs give candidate quads (:func:`outline_quads`), which are read the same way. Large prints
@@ -82,7 +86,7 @@ import cv2
 import numpy as np
 
 from . import dictionaries
-from .deep_shade import dark_regions, stretched
+from .deep_shade import dark_regions, shade_edges, stretched
 from .detect import clockwise, frame_light, frame_values, mean_side, sample_cells_of
 from .opencv_cells import Doubtful
 from .refine import LARGE_SHADOW_SIDE_PX
@@ -138,6 +142,16 @@ def _codes(dictionary: str) -> Tuple[np.ndarray, np.ndarray]:
     n = bits.shape[0]
     keys = np.stack(np.meshgrid(np.arange(n), np.arange(4), indexing="ij"), axis=-1).reshape(-1, 2)
     return bits.reshape(n * 4, -1), keys
+
+
+def _frame_reads_other(gray: np.ndarray, d: MarkerDetection, dictionary: str, border_bits: int) -> bool:
+    """True when ``d``'s print, read in the light its frame shows in the photo
+    (:func:`reads_in_shadow`), reads as another id."""
+    read = reads_in_shadow(gray, [np.asarray(d.corners, dtype=np.float64)], dictionary, border_bits)[0]
+    if read is not None and read[1] != d.marker_id:
+        logger.debug("read %d at (%.1f, %.1f) dropped: its frame's light reads id %d", d.marker_id, d.col, d.row, read[1])
+        return True
+    return False
 
 
 def reads_in_shadow(gray: np.ndarray, quads: Sequence[np.ndarray], dictionary: str,
@@ -650,25 +664,39 @@ def upsampled_reads(gray: np.ndarray, detector: "Detector", regions: Sequence[Bo
     return reads, doubtful
 
 
-def deep_shade_reads(gray: np.ndarray, detector: "Detector") -> List[Read]:
+def deep_shade_reads(gray: np.ndarray, detector: "Detector", unread: Optional[List[np.ndarray]] = None,
+                     half: Optional[np.ndarray] = None) -> List[Read]:
     """Reads (corners in photo pixels, id) in the regions of deep shade
     (:func:`find_gcp.deep_shade.dark_regions`), each stretched to the contrast a print in the
-    light has (:func:`find_gcp.deep_shade.stretched`) and read there as the photo is read:
-    OpenCV's reads (those that hang on a half-light cell left out on every version,
-    ``Detector.aruco_reads``), then the quads it rejected and the blob pass's outline quads
-    (:func:`read_quads`; a stone on the quiet zone breaks a quad in the shade too)."""
+    light has (:func:`find_gcp.deep_shade.stretched`), and along the edges of deep shade next to
+    the sun (:func:`find_gcp.deep_shade.shade_edges`), with the shade's light brought up to the
+    sun's; each read there as the photo is read: OpenCV's reads (those that hang on a half-light
+    cell left out on every version, ``Detector.aruco_reads``), then the quads it rejected and
+    the blob pass's outline quads (:func:`read_quads`; a stone on the quiet zone breaks a quad in
+    the shade too). Spot-like ids (``dictionaries.spot_like``) are not read along the edges:
+    the light brought up there brings up the shade's noise and texture too, in light specks that
+    such ids fit (a 31 px look-alike read as survey id 14 on OpenCV 4.8, full-shade bench seed 1).
+    The quads that read as no id there are added to ``unread`` (photo pixels),
+    when given, to be read in the light their frames show in the photo (:func:`reads_in_shadow`).
+    ``half``: the photo at half its size, when at hand."""
     dictionary, border_bits = detector.config.dictionary, detector.border_bits
+    regions = [(box, stretched(gray[box[1]:box[3], box[0]:box[2]], core), False) for box, core in dark_regions(gray)]
+    regions += [(box, image, True) for box, image in shade_edges(gray, half)]
     reads: List[Read] = []
-    for (c0, r0, c1, r1), core in dark_regions(gray):
-        image = stretched(gray[r0:r1, c0:c1], core)
+    for (c0, r0, c1, r1), image, edge in regions:
         if image is None:
             continue
-        found = detector.aruco_reads(image, doubtful=True)
+        # the doubtful reads are left out of OpenCV's, and its rejected quads are read below
+        found = detector.aruco_reads(image, doubtful=True, search_rejected=False)
         quads = [q for q in found.rejected if mean_side(q) >= MIN_SIDE_PX]
         quads += [q for outline in marker_blobs(image) for q in outline_quads(outline)[:MAX_QUADS_PER_BLOB]
                   if mean_side(q) >= MIN_SIDE_PX]
-        local = list(zip(found.corners, found.ids)) + [r for r in read_quads(image, quads, dictionary, border_bits)
-                                                      if r is not None]
+        quad_reads = read_quads(image, quads, dictionary, border_bits)
+        local = list(zip(found.corners, found.ids)) + [r for r in quad_reads if r is not None]
+        if edge:  # the shade's noise brought up: light specks, which spot-like ids fit
+            local = [(quad, marker_id) for quad, marker_id in local if not dictionaries.spot_like(dictionary, int(marker_id))]
+        if unread is not None:
+            unread.extend(np.asarray(q, dtype=np.float64) + [c0, r0] for q, r in zip(quads, quad_reads) if r is None)
         reads.extend((np.asarray(quad, dtype=np.float64) + [c0, r0], marker_id) for quad, marker_id in local)
         logger.debug("deep shade at (%d, %d)-(%d, %d): %d reads", c0, r0, c1, r1, len(local))
     return reads
@@ -735,10 +763,12 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
     misread: List[np.ndarray] = [np.asarray(q, dtype=np.float64) for q in dropped]
     dictionary, border_bits = detector.config.dictionary, detector.border_bits
 
-    def accept(quad: np.ndarray, marker_id: int) -> bool:
+    def accept(quad: np.ndarray, marker_id: int, in_frame_light: bool = False) -> bool:
         if _tried(marker_id, quad, failed):
             return False
         d = detector.measure(gray, quad, marker_id, image, require_fit=MAX_FIT_RESIDUAL)
+        if d is not None and in_frame_light and _frame_reads_other(gray, d, dictionary, border_bits):
+            d = None
         if d is None:
             failed.append((marker_id, np.asarray(quad, dtype=np.float64)))
             misread.append(failed[-1][1])
@@ -765,12 +795,12 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
             misread.append(quad)
             if mean_side(quad) < square_max:
                 unread.append(quad)
-    for quad, marker_id in deep_shade_reads(gray, detector):
+    half = _half(gray) if min(gray.shape) >= BLOB_MIN_PX else None  # no marker fits (and a 1-pixel photo has no half)
+    for quad, marker_id in deep_shade_reads(gray, detector, misread, half):
         if not known.near(quad):
-            accept(quad, marker_id)
-    if min(gray.shape) < BLOB_MIN_PX:  # no marker fits (and a 1-pixel photo has no half)
+            accept(quad, marker_id, in_frame_light=True)
+    if half is None:
         return new
-    half = _half(gray)
     regions = _print_regions(half)
     outlines = [o for o in marker_blobs(gray, known.quads, half, regions) if not known.near(o)]
     per_outline = [[q for q in outline_quads(o)[:MAX_QUADS_PER_BLOB] if mean_side(q) >= MIN_SIDE_PX] for o in outlines]

@@ -1,12 +1,14 @@
 """Markers in deep shade (find_gcp.deep_shade and second_look.deep_shade_reads), on generated photos."""
 
 import math
+from types import SimpleNamespace
 
 import cv2
 import numpy as np
 import pytest
 
-from find_gcp.deep_shade import DARK_LIGHT, dark_regions, stretched
+from find_gcp import refine, second_look
+from find_gcp.deep_shade import DARK_LIGHT, dark_regions, shade_edges, stretched
 from find_gcp.detect import Detector, build_config
 from find_gcp.synthetic.camera import Camera
 from find_gcp.synthetic.effects import Effects, Shadow
@@ -77,3 +79,101 @@ def test_a_photo_of_deep_shade_without_markers_reads_none():
     assert dark_regions(gray)
     for dictionary in ("DICT_3X3_32", "DICT_4X4_100"):
         assert Detector(build_config(dictionary=dictionary)).detect(gray).detections == ()
+
+
+def _edge_view(seed: int, darkness: float = 0.88):
+    """Ten 3x3 prints of 0.5-1.2 m (23-56 px), white and grey in turn, along a line across a
+    1200 x 900 photo, each within 0.3 of its side of the line; the edge of a shade taking
+    ``darkness`` of the light runs along that line, so that it crosses every print."""
+    cam = Camera.nadir(1200, 900, focal_px=1400, x=0, y=0, altitude=30)
+    rng = np.random.default_rng(seed)
+    turn = math.radians(35.0)
+    along, normal = np.array([math.cos(turn), math.sin(turn)]), np.array([-math.sin(turn), math.cos(turn)])
+    specs = []
+    for k in range(10):
+        side = float(rng.uniform(0.5, 1.2))
+        x, y = (-8 + 16 * k / 9) * along + float(rng.uniform(-0.3, 0.3)) * side * normal
+        specs.append(MarkerSpec(k + 1, float(x), float(y), side_m=side, rotation_deg=float(rng.uniform(0, 90)),
+                                dictionary="DICT_3X3_32", white=95.0 if k % 2 else 235.0,
+                                quiet_zone_cells=2.0 if k % 2 else 1.0))
+    ends = cam.project([[m.x, m.y, m.z] for m in (specs[0], specs[-1])])
+    angle = math.degrees(math.atan2(*(ends[1] - ends[0])[::-1]))
+    shadow = Shadow(float(ends[0][0]), float(ends[0][1]), angle, darkness=darkness, softness_px=4.0)
+    view = render_view(cam, specs, seed=seed, effects=Effects(blur_sigma=0.6, noise_sigma=2.0, jpeg_quality=90,
+                                                              shadows=(shadow,)))
+    return view, cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY)
+
+
+def _found_across_the_edge(monkeypatch, edges: bool = True, shadow_first: bool = True):
+    """(prints found within 1 px of the truth, other reads) over two photos of :func:`_edge_view`."""
+    detector = Detector(build_config(dictionary="DICT_3X3_32"))
+    found = other = 0
+    with monkeypatch.context() as m:
+        if not edges:
+            m.setattr(second_look, "shade_edges", lambda *args: [])
+        if not shadow_first:
+            m.setattr(refine, "_aligned_in_shadow_first", lambda *args: None)
+        for seed in (5, 6):
+            view, gray = _edge_view(seed)
+            truth = {t.marker_id: t for t in view.visible_markers()}
+            for d in detector.detect(gray).detections:
+                t = truth.get(d.marker_id)
+                if t is not None and math.hypot(d.col - t.centre[0], d.row - t.centre[1]) < 1.0:
+                    found += 1
+                else:
+                    other += 1
+    return found, other
+
+
+def test_prints_across_the_edge_of_full_shade_are_read(monkeypatch):
+    # each print lies half in the sun and half in a shade that takes 88 % of the light: no
+    # threshold reads its cells, and ECC with the plain template runs off. Read in the tiles
+    # along the edge with the shade's light brought up (deep_shade.shade_edges) and aligned in
+    # the edge from its quad (refine._aligned_in_shadow_first); OpenCV 5.1 / 4.8 found 11 / 13
+    # of the 20, 5 / 6 without the tiles, 3 / 4 without the alignment, 2 / 2 without either
+    found, other = _found_across_the_edge(monkeypatch)
+    assert found >= 9 and other == 0
+    assert _found_across_the_edge(monkeypatch, edges=False)[0] <= found - 4
+    assert _found_across_the_edge(monkeypatch, shadow_first=False)[0] <= found - 4
+
+
+def test_a_read_in_the_tiles_must_read_alike_in_its_frames_light():
+    # in the tile, where the shade is brought up, a 46 px white print of id 3 whose two white cells
+    # in the shade came out dark read as id 25, which fits the photo under its bars; read in the
+    # light its frame shows in the photo, the print is id 3 (second_look._frame_reads_other)
+    view, gray = _edge_view(6)
+    truth = next(t for t in view.visible_markers() if t.marker_id == 3)
+    corners = np.asarray(truth.corners, dtype=np.float64)
+    as_read = second_look.read_quads(gray, [corners], "DICT_3X3_32", 1)[0]
+    assert as_read is not None and as_read[1] == 25
+    in_its_light = second_look.reads_in_shadow(gray, [corners], "DICT_3X3_32", 1)[0]
+    assert in_its_light is not None and in_its_light[1] == 3
+    for marker_id, other in ((25, True), (3, False)):
+        read = SimpleNamespace(corners=as_read[0], marker_id=marker_id, col=truth.centre[0], row=truth.centre[1])
+        assert second_look._frame_reads_other(gray, read, "DICT_3X3_32", 1) is other
+
+
+def test_shade_edges_lie_along_the_edge_of_full_shade_alone():
+    view, gray = _edge_view(5)
+    tiles = shade_edges(gray)
+    assert tiles
+    centres = np.array([t.centre for t in view.visible_markers()])
+    for (c0, r0, c1, r1), image in tiles:
+        assert image.shape == (r1 - r0, c1 - c0)
+        # every tile holds part of the edge, which runs through the prints
+        inside = (centres[:, 0] >= c0 - 200) & (centres[:, 0] < c1 + 200) & (centres[:, 1] >= r0 - 200) & (centres[:, 1] < r1 + 200)
+        assert inside.any()
+    # the shade next to the sun is brought up towards the sun's light
+    checked = 0
+    for (c0, r0, c1, r1), image in tiles:
+        crop = gray[r0:r1, c0:c1]
+        sun = cv2.dilate((crop > 60).astype(np.uint8), np.ones((61, 61), np.uint8)) > 0
+        near = (crop < 30) & sun  # in the shade, within 30 px of the sun
+        if near.sum() > 2000:
+            assert image[near].mean() > 3 * crop[near].mean()
+            checked += 1
+    assert checked >= 3
+    # half shade (the bench's default), and white prints on ground in half shade: no tiles
+    assert shade_edges(_edge_view(5, darkness=0.5)[1]) == []
+    assert shade_edges(_view("DICT_3X3_32", 235, 0.5)[1]) == []
+    assert shade_edges(np.full((40, 40), 10, np.uint8)) == []  # too small to map
