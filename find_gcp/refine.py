@@ -460,18 +460,17 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
     steps (for ids that must fit more closely). ``shadow=False`` tries no shadow: the misfits are
     the plain template's.
 
-    A print that the plain template aligns from no start is aligned from its quad in a shadow's
-    edge instead, where one brings its worst cell within :data:`SHADOW_REACH` of ``misfit_bar``
-    there (:func:`_aligned_in_shadow_first`): across the edge of a shade that takes 80-93 % of
-    the light, ECC with the plain template (which corrects the light for the print as a whole)
-    runs off by a cell or more, so such a print was kept unjudged at OpenCV's corners or, read by
-    the second look, not kept at all. It is then judged like any aligned read: its misfits in the
-    edge, the clearance of a small read's included. Of 24 grey and white 18-50 px prints across
-    such an edge (``tests/test_refine.py``, from corners up to 0.4 px off) the second look's bars
-    keep 22 against 3, 18 of them within 0.15 px of the truth (a grey print with a corner in the
-    shade up to 0.58 px off); on the full-shade bench (3x3 seed 1, OpenCV 5.1) prints with an edge
-    across were read 47 -> 64 times of 272, with no false read. ``place=False`` (the template
-    search's ranking) does not try it.
+    A print of :data:`LARGE_SHADOW_SIDE_PX` or more that the plain template aligns from no start
+    is aligned from its quad in a shadow's edge instead, where one brings its worst cell within
+    :data:`SHADOW_REACH` of ``misfit_bar`` there (:func:`_aligned_in_shadow_first`): across the
+    edge of a shade that takes 80-93 % of the light, ECC with the plain template (which corrects
+    the light for the print as a whole) runs off by a cell or more, so such a print was kept
+    unjudged at OpenCV's corners or, read by the second look, not kept at all. It is then judged
+    like any aligned read, by its misfits in the edge. Of 24 grey and white 18-50 px prints
+    across such an edge (``tests/test_refine.py``, from corners up to 0.4 px off) the second
+    look's bars keep 22 against 3, 18 of them within 0.15 px of the truth (a grey print with a
+    corner in the shade up to 0.58 px off). ``place=False`` (the template search's ranking) does
+    not try it.
 
     The rounds that place a print aligned again in a shadow (:func:`_realign_in_shadow`) move
     it but do not change the misfits its bars judge, except for the large reads judged in the
@@ -558,28 +557,27 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
                 refined = (refined + 0.5) / zoom - 0.5
             return Alignment(refined + [c0, r0], True, correlation, contrast, fraction, occluded, data_fraction)
     W0 = cv2.getPerspectiveTransform(src.astype(np.float32), local.astype(np.float32))
-    measured = _measured(unrefined, crop, template, W0, data, design)
-    if shadow and place:
+    if shadow and place and side >= LARGE_SHADOW_SIDE_PX:
         first = _aligned_in_shadow_first(crop, n, template, strip, data, design, src, W0.astype(np.float64), cell_px,
-                                         misfit_bar, measured.data_residual, side >= LARGE_SHADOW_SIDE_PX)
+                                         misfit_bar)
         if first is not None:
             W, correlation, contrast, fraction, cell = first
             refined = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W).reshape(4, 2)
             if zoom is not None:
                 refined = (refined + 0.5) / zoom - 0.5
             return Alignment(refined + [c0, r0], True, correlation, contrast, fraction, 0.0, cell)
-    return measured
+    return _measured(unrefined, crop, template, W0, data, design)
 
 
 def _aligned_in_shadow_first(crop: np.ndarray, n: int, template: np.ndarray, strip: np.ndarray, data: np.ndarray,
                              design: Tuple[np.ndarray, np.ndarray], src: np.ndarray, W0: np.ndarray, cell_px: float,
-                             misfit_bar: Optional[float], plain_cell: float, large: bool,
-                             ) -> Optional[Tuple[np.ndarray, float, float, float, float]]:
+                             misfit_bar: Optional[float]) -> Optional[Tuple[np.ndarray, float, float, float, float]]:
     """(warp, correlation, contrast, RMS misfit, worst data cell's misfit) of a print that the
     plain template aligned from no start, aligned from its quad (``W0``) in a shadow's edge
     (:func:`_realign_in_shadow`, from the coarse step that fits it best there) and judged in the
-    edge, refined as for a large read; a small read's clearance (:func:`_scraped_under`, with
-    ``plain_cell``, the plain template's worst cell at ``W0``) included. None without a
+    edge, refined as for a large read (only reads of :data:`LARGE_SHADOW_SIDE_PX` and more are
+    tried: a 14 px look-alike blob aligned so at 0.204 of a 0.22 bar, a false survey id on the
+    strata bench's photos without markers on OpenCV 4.8). None without a
     ``misfit_bar``, where no coarse step brings the worst cell within :data:`SHADOW_REACH` of it
     at ``W0``, where no round aligns the print, or where the plain template then fits no positive
     contrast (no print, or one in reverse)."""
@@ -600,8 +598,6 @@ def _aligned_in_shadow_first(crop: np.ndarray, n: int, template: np.ndarray, str
     fit = _photometric(crop, template, W, None, data, design)
     if fit is None:  # no print there, or one in reverse
         return None
-    if _scraped_under(cell, plain_cell, misfit_bar, large):
-        cell = plain_cell
     logger.debug("aligned in a shadow's edge from its quad: worst cell misfit %.2f", cell)
     return W, correlation, fit[0], fraction, cell
 
