@@ -27,9 +27,9 @@ it falls under :data:`EDGE_RATIO` of the sunlit level within reach along a run o
 :data:`EDGE_MIN_LENGTH_PX` or more (a shadow's edge; not a dark patch of ground, nor the ground
 round a white print in half shade), and cuts the photo there into tiles in which the shade's
 light is brought up to the sun's, measured at full resolution. The second look reads the tiles
-as it reads the stretched regions; a read there must read as the same id in the light its frame
-shows in the photo (``second_look.reads_in_shadow``): in the tile a white cell deep in the shade
-can still come out dark, and in the 3x3 set that is another id. The read is then aligned in the
+as it reads the stretched regions; a read in either must read as the same id in the light its
+frame shows in the photo (``second_look.reads_in_shadow``): in a tile a white cell deep in the
+shade can still come out dark, and in the 3x3 set that is another id. The read is then aligned in the
 photo in the shadow's edge (``refine``). A photo without such an edge costs the map: 4-5 ms on
 20 MP.
 """
@@ -113,7 +113,6 @@ def stretched(crop: np.ndarray, mask: np.ndarray) -> Optional[np.ndarray]:
         return None
     out = cv2.GaussianBlur(crop.astype(np.float32) * gain, (0, 0), STRETCH_SMOOTH_PX)
     return np.clip(out, 0, 255).astype(np.uint8)
-
 
 
 #: the map of a shadow's edges: 1/EDGE_SCALE of the photo's size, where the ground's light is

@@ -558,8 +558,7 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
             return Alignment(refined + [c0, r0], True, correlation, contrast, fraction, occluded, data_fraction)
     W0 = cv2.getPerspectiveTransform(src.astype(np.float32), local.astype(np.float32))
     if shadow and place and side >= LARGE_SHADOW_SIDE_PX:
-        first = _aligned_in_shadow_first(crop, n, template, strip, data, design, src, W0.astype(np.float64), cell_px,
-                                         misfit_bar)
+        first = _aligned_in_shadow_first(crop, n, template, strip, data, design, src, W0, cell_px, misfit_bar)
         if first is not None:
             W, correlation, contrast, fraction, cell = first
             refined = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W).reshape(4, 2)

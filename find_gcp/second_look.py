@@ -28,7 +28,7 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
    photo is (:func:`deep_shade_reads`: OpenCV's reads, its rejected quads, the blob pass's
    quads), and so are tiles along the edges of such shade next to the sun, with the shade's
    light brought up to the sun's (``find_gcp.deep_shade.shade_edges``: a print across the edge
-   has cells in both lights); a read in those must read as the same id in the light its frame
+   has cells in both lights); a read in either must read as the same id in the light its frame
    shows in the photo (:func:`reads_in_shadow`), and their quads that read as no id are read so
    last (step 6);
 2. dark blobs that hold light holes (a marker's white cells) are found in one more threshold
