@@ -552,20 +552,24 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
                 W, correlation, data_fraction, fraction = _judged_in_band(
                     crop, n, template, strip, src, W, keep, data, design, cell_px, correlation,
                     (data_fraction, fraction), (misfit_bar, residual_bar), place, coarse)
-            refined = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W).reshape(4, 2)
-            if zoom is not None:
-                refined = (refined + 0.5) / zoom - 0.5
-            return Alignment(refined + [c0, r0], True, correlation, contrast, fraction, occluded, data_fraction)
+            return Alignment(_in_photo(src, W, zoom, origin), True, correlation, contrast, fraction, occluded,
+                             data_fraction)
     W0 = cv2.getPerspectiveTransform(src.astype(np.float32), local.astype(np.float32))
     if shadow and place and side >= LARGE_SHADOW_SIDE_PX:
         first = _aligned_in_shadow_first(crop, n, template, strip, data, design, src, W0, cell_px, misfit_bar)
         if first is not None:
             W, correlation, contrast, fraction, cell = first
-            refined = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W).reshape(4, 2)
-            if zoom is not None:
-                refined = (refined + 0.5) / zoom - 0.5
-            return Alignment(refined + [c0, r0], True, correlation, contrast, fraction, 0.0, cell)
+            return Alignment(_in_photo(src, W, zoom, origin), True, correlation, contrast, fraction, 0.0, cell)
     return _measured(unrefined, crop, template, W0, data, design)
+
+
+def _in_photo(src: np.ndarray, W: np.ndarray, zoom: Optional[np.ndarray], origin: Tuple[int, int]) -> np.ndarray:
+    """The template's square (``src``) through the warp ``W`` (template -> crop), in photo
+    pixels: the crop shrunk by ``zoom`` (:func:`_coarsened`, None: not shrunk) at ``origin``."""
+    corners = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W).reshape(4, 2)
+    if zoom is not None:
+        corners = (corners + 0.5) / zoom - 0.5
+    return corners + np.asarray(origin, dtype=np.float64)
 
 
 def _aligned_in_shadow_first(crop: np.ndarray, n: int, template: np.ndarray, strip: np.ndarray, data: np.ndarray,

@@ -1,6 +1,7 @@
 """Markers in deep shade (find_gcp.deep_shade and second_look.deep_shade_reads), on generated photos."""
 
 import math
+from functools import lru_cache
 from types import SimpleNamespace
 
 import cv2
@@ -81,8 +82,9 @@ def test_a_photo_of_deep_shade_without_markers_reads_none():
         assert Detector(build_config(dictionary=dictionary)).detect(gray).detections == ()
 
 
+@lru_cache(maxsize=None)
 def _edge_view(seed: int, darkness: float = 0.88):
-    """Ten 3x3 prints of 0.5-1.2 m (23-56 px), white and grey in turn, along a line across a
+    """(rendered once per arguments, read-only) Ten 3x3 prints of 0.5-1.2 m (23-56 px), white and grey in turn, along a line across a
     1200 x 900 photo, each within 0.3 of its side of the line; the edge of a shade taking
     ``darkness`` of the light runs along that line, so that it crosses every print."""
     cam = Camera.nadir(1200, 900, focal_px=1400, x=0, y=0, altitude=30)
@@ -101,7 +103,9 @@ def _edge_view(seed: int, darkness: float = 0.88):
     shadow = Shadow(float(ends[0][0]), float(ends[0][1]), angle, darkness=darkness, softness_px=4.0)
     view = render_view(cam, specs, seed=seed, effects=Effects(blur_sigma=0.6, noise_sigma=2.0, jpeg_quality=90,
                                                               shadows=(shadow,)))
-    return view, cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY)
+    gray = cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY)
+    gray.setflags(write=False)
+    return view, gray
 
 
 def _found_across_the_edge(monkeypatch, edges: bool = True, shadow_first: bool = True):

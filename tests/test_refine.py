@@ -1,6 +1,7 @@
 """Template alignment (find_gcp.refine) against the generator's exact truth."""
 
 import math
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -366,10 +367,14 @@ def test_placing_a_print_in_its_shadow_moves_it_but_leaves_the_misfits_its_bars_
     assert moved >= 8, moved  # 11 of 12 by 0.6-2.3 px (OpenCV 5.1 and 4.8)
 
 
+@lru_cache(maxsize=None)
 def _full_shade_edge(k):
     # a grey or white print across the edge of a building's or a tree's shade on a sunny day
-    return print_across_an_edge(4000 + k, k, side=(18, 50), offset=0.3, darkness=(0.8, 0.93), softness=(2, 8),
-                                grey=k % 2 == 0)
+    # (rendered once: each test measures the same prints several ways, none writes to them)
+    img, truth = print_across_an_edge(4000 + k, k, side=(18, 50), offset=0.3, darkness=(0.8, 0.93), softness=(2, 8),
+                                      grey=k % 2 == 0)
+    img.setflags(write=False)
+    return img, truth
 
 
 def _second_look_reads(prints, count, wrong=False):
