@@ -328,6 +328,29 @@ def _steps_near(step: Step) -> Tuple[Step, ...]:
                  for soft in STEP_SOFTNESS_CELLS)
 
 
+def _step_fits(F: np.ndarray, t: np.ndarray, steps: np.ndarray, y: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """(coefficients (S, 8), right-hand sides (S, 8)) of the least-squares fits of the photo ``y``
+    on [light (3), template x light (3), step, template x step] for every step at once: the
+    light factors and the template x light factors ``F`` (6, N), the template ``t`` (N,) and the
+    steps (S, N), on the N pixels used. Normal equations, one 8x8 system per step: the 6x6 block
+    without the step is shared, the rest come of one product of the steps with the other columns
+    and one of their squares (the thousands of bands are fitted in two passes over them)."""
+    S = steps.shape[0]
+    X = np.empty((F.shape[1], 14))
+    X[:, :6], X[:, 6:12], X[:, 12], X[:, 13] = F.T, (F * t).T, y, t * y
+    G = steps @ X  # (S, 14): step x [F, template x F, photo, template x photo]
+    s2 = np.square(steps) @ np.stack([np.ones_like(t), t, t * t], axis=1)  # (S, 3)
+    M = np.empty((S, 8, 8))
+    M[:, :6, :6] = F @ F.T
+    M[:, 6, :6], M[:, 7, :6] = G[:, :6], G[:, 6:12]
+    M[:, :6, 6:] = M[:, 6:, :6].transpose(0, 2, 1)
+    M[:, 6, 6], M[:, 6, 7], M[:, 7, 6], M[:, 7, 7] = s2[:, 0], s2[:, 1], s2[:, 1], s2[:, 2]
+    M[:, range(8), range(8)] += 1e-9
+    rhs = np.empty((S, 8))
+    rhs[:, :6], rhs[:, 6:] = F @ y, G[:, 12:]
+    return np.linalg.solve(M, rhs[..., None])[..., 0], rhs
+
+
 def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndarray, keep: Optional[np.ndarray],
                       data: np.ndarray, design: Optional[Tuple[np.ndarray, np.ndarray]] = None,
                       family: Sequence[Step] = COARSE_STEPS, by_rms: bool = False,
@@ -364,31 +387,17 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
         all_steps = band_images(h, w, n_cells, family)
     else:
         all_steps = _step_images(h, w, n_cells, family)
-    # Normal equations of [light (3), template x light (3), step, template x step] for every
-    # step at once: the 6x6 block without the step is shared, the rest are matrix products.
     if use.all():  # the usual case: no copies
         F, t, steps = basis[:, :6].T, tt, all_steps  # (6, N), (N,), (S, N)
     else:
         F, t, steps = basis[use, :6].T, tt[use], all_steps[:, use]  # on the pixels used
     base = F[:3]
-    S = steps.shape[0]
-    M = np.empty((S, 8, 8))
-    M[:, :6, :6] = F @ F.T
-    M[:, 6, :6] = steps @ F.T
-    M[:, 7, :6] = (steps * t) @ F.T
-    M[:, :6, 6:] = M[:, 6:, :6].transpose(0, 2, 1)
-    s2 = np.square(steps) @ np.stack([np.ones_like(t), t, t * t], axis=1)  # (S, 3)
-    M[:, 6, 6], M[:, 6, 7], M[:, 7, 7] = s2[:, 0], s2[:, 1], s2[:, 2]
-    M[:, 7, 6] = s2[:, 1]
-    rhs = np.empty((S, 8))
-    rhs[:, :6] = F @ y
-    rhs[:, 6] = steps @ y
-    rhs[:, 7] = steps @ (t * y)
-    coef = np.linalg.solve(M + 1e-9 * np.eye(8), rhs[..., None])[..., 0]  # (S, 8)
+    coef, rhs = _step_fits(F, t, steps, y)
 
     def residual(k, at):  # (steps k, pixels at) in units of the local contrast
-        model = coef[k, :6] @ F[:, at] + coef[k, 6:7] * steps[k][:, at] + coef[k, 7:8] * (steps[k][:, at] * t[at])
-        contrast = coef[k, 3:6] @ base[:, at] + coef[k, 7:8] * steps[k][:, at]
+        sk = steps[k][:, at]
+        model = coef[k, :6] @ F[:, at] + sk * (coef[k, 6:7] + coef[k, 7:8] * t[at])
+        contrast = coef[k, 3:6] @ base[:, at] + coef[k, 7:8] * sk
         return (y[at] - model) / np.maximum(contrast, 1.0)
 
     # least squares' own sum of squares, y.y - coef.rhs: no residual image per step
