@@ -63,8 +63,10 @@ logger = logging.getLogger(__name__)
 #: over 16 px aligned and judged in their crop shrunk to 16 px per cell; 35: reads that neither
 #: align nor fit a positive contrast at OpenCV's corners dropped; 36: reads the plain template
 #: does not align aligned from their quads in a shadow's edge, and prints across the edge of
-#: deep shade read in tiles with the shade's light brought up)
-CACHE_VERSION = 36
+#: deep shade read in tiles with the shade's light brought up; 37: tiles along bands of deep shade
+#: too, their light measured along the band or edge, and reads that do not hold up in the photo
+#: measured in a tile's light)
+CACHE_VERSION = 37
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]

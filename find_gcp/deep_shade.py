@@ -21,22 +21,26 @@ the reads are then measured in the photo as it is, like every second-look read. 
 without deep shade costs one pass over its pixels for the light map.
 
 Where such shade meets the sun, a print across the edge has cells in both lights, and the
-stretch saturates its sunlit half. So :func:`shade_edges` maps the ground's light at a quarter
-of the photo's size (ink, stones and paper taken out by a closing and an opening), finds where
-it falls under :data:`EDGE_RATIO` of the sunlit level within reach along a run of
-:data:`EDGE_MIN_LENGTH_PX` or more (a shadow's edge; not a dark patch of ground, nor the ground
-round a white print in half shade), and cuts the photo there into tiles in which the shade's
-light is brought up to the sun's, measured at full resolution. The second look reads the tiles
-as it reads the stretched regions; a read in either must read as the same id in the light its
-frame shows in the photo (``second_look.reads_in_shadow``): in a tile a white cell deep in the
-shade can still come out dark, and in the 3x3 set that is another id. The read is then aligned in the
-photo in the shadow's edge (``refine``). A photo without such an edge costs the map: 4-5 ms on
-20 MP.
+stretch saturates its sunlit half; so does a band of it narrower than the print (a pole's or a
+branch's shadow), whose shade also runs into the print's black border. So :func:`shade_edges`
+maps the ground's light at a quarter of the photo's size (specks and paper taken out by a
+closing and an opening), finds where it falls under :data:`EDGE_RATIO` of the sunlit level
+within reach along a run of :data:`EDGE_MIN_LENGTH_PX` or more (a shadow's edge or band; not a
+dark patch of ground, nor ink, nor the ground round a white print in half shade), and cuts the
+photo there into tiles in which the shade's light is brought up to the sun's, measured at full
+resolution along the run (:data:`EDGE_LINE_PX`). The second look reads the tiles as it reads
+the stretched regions; a read in either must read as the same id in the light its frame shows
+in the photo (``second_look.reads_in_shadow``): in a tile a white cell deep in the shade can
+still come out dark, and in the 3x3 set that is another id. The read is then aligned in the
+photo in the shadow's edge (``refine``); a read of 16 px or more that does not hold up there is
+measured in its tile's light (``second_look.measured_in_tile``: across a band or an edge of full shade
+ECC runs off in the photo). A photo without such an edge costs the map: 4-5 ms on 20 MP.
 """
 
 from __future__ import annotations
 
-from typing import List, Optional, Tuple
+import math
+from typing import List, NamedTuple, Optional, Tuple
 
 import cv2
 import numpy as np
@@ -117,10 +121,17 @@ def stretched(crop: np.ndarray, mask: np.ndarray) -> Optional[np.ndarray]:
 
 #: the map of a shadow's edges: 1/EDGE_SCALE of the photo's size, where the ground's light is
 #: the lightest within EDGE_CLOSE cells, then the darkest within EDGE_OPEN (a closing, which
-#: takes out dark things up to 36 px across, ink and stones, then an opening, which takes out
-#: light ones up to 100 px, paper; a straight step in the light passes both as it is)...
+#: takes out dark specks up to 12 px across, then an opening, which takes out light things up to
+#: 100 px, paper; a straight step in the light passes both as it is, and so does a band of shade
+#: a pole's or a branch's shadow casts, whose edges are as straight. Ink and stones stay dark,
+#: but not along EDGE_MIN_LENGTH_PX). A closing of 9 cells (36 px), which took ink out too, took
+#: out the bands narrower than that: on the full-shade bench (3x3, seed 1, OpenCV 5.1) 14 of the
+#: 59 prints of 16 px and more under a band narrower than the print were read, 27 with 3 cells
+#: and the tiles' light measured along the band (EDGE_LINE_PX), 30 with 2 and 28 with none,
+#: which read fewer markers in all (1607, 1597 against 1610; before reads were measured in the
+#: tiles' light, second_look.measured_in_tile)
 EDGE_SCALE = 4
-EDGE_CLOSE = 9
+EDGE_CLOSE = 3
 EDGE_OPEN = 25
 #: ... and the sunlit level next to it the ground's lightest within EDGE_LIT cells (120 px)
 EDGE_LIT = 31
@@ -136,27 +147,82 @@ EDGE_MIN_LENGTH_PX = 400
 #: photo around it (px), enough for a 60 px print and its quiet zone lying across a tile's side
 EDGE_TILE_PX = 256
 EDGE_MARGIN_PX = 48
+#: in a tile, the ground's light is measured at full resolution by a closing along a line of this
+#: many pixels laid along the run (the principal axis of its map cells within a tile's reach): a
+#: shadow's edge or band passes it as it is, to the pixel, and ink does not, since the line is
+#: longer than a 60 px print's diagonal, so it reaches the paper or the ground on either side.
+#: A square closing (EDGE_SQUARE_PX), which the light was measured with before, takes out the
+#: ink of prints up to its size alone, and a band of shade narrower than it too: on the
+#: full-shade bench (seed 1) markers read 1579 -> 1610 (lines of 71 px: 1611, 151 px: 1608), a
+#: shadow's edge (a half-plane's) across a print of 16 px and more 44 -> 49 of 73
+EDGE_LINE_PX = 101
+#: ... unless the run is not straight there: where the spread of its cells across their axis is
+#: more than this share of their spread along it (a band of shade is a few cells across its
+#: axis and a tile's reach along it, a half-plane's edge 30 cells across, a tree's ragged
+#: shade's about as wide as long), the light is measured by a square closing of EDGE_SQUARE_PX
+EDGE_STRAIGHT = 0.35
+EDGE_SQUARE_PX = 37
 #: in a tile, the light of pixels under EDGE_GAIN_RATIO of the sunlit level is brought up to it,
 #: by at most EDGE_MAX_GAIN
 EDGE_GAIN_RATIO = 0.6
 EDGE_MAX_GAIN = 15.0
 
 
-def shade_edges(gray: np.ndarray, half: Optional[np.ndarray] = None) -> List[Tuple[Box, np.ndarray]]:
-    """Tiles of an 8-bit photo along the edges of deep shade next to the sun: (box in photo
-    pixels, the tile with the shade's light brought up to the sun's, 8-bit) each; none where
-    no such edge is (most photos: a few ms on 20 MP). ``half``: the photo at half its size
-    (``cv2.INTER_AREA``), when at hand.
+class EdgeTile(NamedTuple):
+    """A tile along the edge of deep shade next to the sun (:func:`shade_edges`)."""
+
+    #: c0, r0, c1, r1 (exclusive), photo pixels
+    box: Box
+    #: the tile with the shade's light brought up to the sun's, smoothed (STRETCH_SMOOTH_PX) for
+    #: reading, 8-bit
+    image: np.ndarray
+    #: the same, not smoothed: where a read is measured that does not hold up in the photo
+    #: (``second_look``), 8-bit
+    relit: np.ndarray
+
+
+def _closed_along(crop: np.ndarray, angle_deg: float, length: int) -> np.ndarray:
+    """``crop`` (8-bit) closed along a line of ``length`` pixels at ``angle_deg`` (from the
+    column axis towards the row axis): turned so that the line lies along its rows, closed with
+    OpenCV's row element, turned back."""
+    h, w = crop.shape
+    side = int(math.ceil(math.hypot(h, w))) + 2
+    turn = cv2.getRotationMatrix2D((w / 2, h / 2), angle_deg, 1.0)
+    turn[:, 2] += [(side - w) / 2, (side - h) / 2]
+    turned = cv2.warpAffine(crop, turn, (side, side), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    closed = cv2.morphologyEx(turned, cv2.MORPH_CLOSE, np.ones((1, length), np.uint8),
+                              borderType=cv2.BORDER_REPLICATE)
+    return cv2.warpAffine(closed, turn, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                          borderMode=cv2.BORDER_REPLICATE)
+
+
+def _run_axis(cols: np.ndarray, rows: np.ndarray) -> Optional[float]:
+    """The direction (degrees, as :func:`_closed_along` takes it) of map cells (``cols``,
+    ``rows``) that lie along a straight run (:data:`EDGE_STRAIGHT`), else None."""
+    if len(cols) < 10:
+        return None
+    pts = np.stack([cols, rows], axis=1).astype(np.float64)
+    pts -= pts.mean(axis=0)
+    spread, axes = np.linalg.eigh(pts.T @ pts)
+    if not spread[0] <= EDGE_STRAIGHT ** 2 * spread[1]:
+        return None
+    return math.degrees(math.atan2(axes[1, 1], axes[0, 1]))
+
+
+def shade_edges(gray: np.ndarray, half: Optional[np.ndarray] = None) -> List[EdgeTile]:
+    """Tiles of an 8-bit photo along the edges of deep shade next to the sun, with the shade's
+    light brought up to the sun's (:class:`EdgeTile`); none where no such edge is (most photos:
+    a few ms on 20 MP). ``half``: the photo at half its size (``cv2.INTER_AREA``), when at hand.
 
     Across such an edge a print's cells lie on both sides of every threshold, in the light
     and in a shade that takes 80-93 % of it: neither OpenCV nor a stretch of the shade
-    (:func:`stretched`, which saturates the sunlit half) reads it. The edges are found on a
-    map of the ground's light (:data:`EDGE_SCALE`, :data:`EDGE_CLOSE`, :data:`EDGE_OPEN`,
-    :data:`EDGE_LIT`, :data:`EDGE_RATIO`, :data:`EDGE_MIN_LENGTH_PX`). In each tile
-    (:data:`EDGE_TILE_PX`) the ground's light is measured again at full resolution (a
-    closing, where the edge lies to the pixel: a step passes a closing as it is), and the
-    pixels in the shade (:data:`EDGE_GAIN_RATIO`) are brought up to the sunlit level, then
-    smoothed a little as :func:`stretched` does."""
+    (:func:`stretched`, which saturates the sunlit half) reads it. The edges, and the bands of
+    shade narrower than a print, are found on a map of the ground's light (:data:`EDGE_SCALE`,
+    :data:`EDGE_CLOSE`, :data:`EDGE_OPEN`, :data:`EDGE_LIT`, :data:`EDGE_RATIO`,
+    :data:`EDGE_MIN_LENGTH_PX`). In each tile (:data:`EDGE_TILE_PX`) the ground's light is
+    measured again at full resolution, by a closing along the run (:data:`EDGE_LINE_PX`; a
+    square one where the run is not straight, :data:`EDGE_STRAIGHT`), and the pixels in the
+    shade (:data:`EDGE_GAIN_RATIO`) are brought up to the sunlit level."""
     h, w = gray.shape
     sh, sw = h // EDGE_SCALE, w // EDGE_SCALE
     if min(sh, sw) < EDGE_LIT:
@@ -176,21 +242,32 @@ def shade_edges(gray: np.ndarray, half: Optional[np.ndarray] = None) -> List[Tup
     if not len(long):
         return []
     rows, cols = np.nonzero(np.isin(labels, long))
+    runs = labels[rows, cols]
     tiles = sorted(set(zip((rows * EDGE_SCALE) // EDGE_TILE_PX, (cols * EDGE_SCALE) // EDGE_TILE_PX)))
     lit = lit.astype(np.float32)
-    kernel = np.ones((EDGE_CLOSE * EDGE_SCALE + 1,) * 2, np.uint8)
+    reach = EDGE_TILE_PX / EDGE_SCALE  # map cells either way of a tile's middle
     out = []
     for tr, tc in tiles:
         r0, c0 = max(0, tr * EDGE_TILE_PX - EDGE_MARGIN_PX), max(0, tc * EDGE_TILE_PX - EDGE_MARGIN_PX)
         r1, c1 = min(h, (tr + 1) * EDGE_TILE_PX + EDGE_MARGIN_PX), min(w, (tc + 1) * EDGE_TILE_PX + EDGE_MARGIN_PX)
+        crop = gray[r0:r1, c0:c1]
+        # the run with most cells within reach, and its direction there
+        near = (np.abs(rows - (r0 + r1) / (2 * EDGE_SCALE)) < reach) & (np.abs(cols - (c0 + c1) / (2 * EDGE_SCALE)) < reach)
+        run = np.bincount(runs[near]).argmax()
+        along = _run_axis(cols[near & (runs == run)], rows[near & (runs == run)])
+        if along is None:
+            closed = cv2.morphologyEx(crop, cv2.MORPH_CLOSE, np.ones((EDGE_SQUARE_PX, EDGE_SQUARE_PX), np.uint8))
+        else:
+            closed = _closed_along(crop, along, EDGE_LINE_PX)
         # the sunlit level at these pixels' centres, bilinear from the map
         cols_at, rows_at = np.meshgrid((np.arange(c0, c1, dtype=np.float32) + 0.5) / EDGE_SCALE - 0.5,
                                        (np.arange(r0, r1, dtype=np.float32) + 0.5) / EDGE_SCALE - 0.5)
         sunlit = cv2.remap(lit, cols_at, rows_at, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        crop = gray[r0:r1, c0:c1]
-        share = cv2.morphologyEx(crop, cv2.MORPH_CLOSE, kernel).astype(np.float32) / np.maximum(sunlit, 1.0)
+        share = closed.astype(np.float32) / np.maximum(sunlit, 1.0)
         gain = np.where(share < EDGE_GAIN_RATIO, np.clip(1.0 / np.maximum(share, 1.0 / EDGE_MAX_GAIN), 1.0, EDGE_MAX_GAIN),
                         1.0).astype(np.float32)
-        image = cv2.GaussianBlur(crop.astype(np.float32) * gain, (0, 0), STRETCH_SMOOTH_PX)
-        out.append(((c0, r0, c1, r1), np.clip(image, 0, 255).astype(np.uint8)))
+        relit = crop.astype(np.float32) * gain
+        image = cv2.GaussianBlur(relit, (0, 0), STRETCH_SMOOTH_PX)
+        out.append(EdgeTile((c0, r0, c1, r1), np.clip(image, 0, 255).astype(np.uint8),
+                            np.clip(relit, 0, 255).astype(np.uint8)))
     return out

@@ -26,11 +26,13 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
    sunny day, where a grey print spans a few grey levels, under every absolute threshold of
    OpenCV's and of this module's) are stretched to the contrast of the light and read as the
    photo is (:func:`deep_shade_reads`: OpenCV's reads, its rejected quads, the blob pass's
-   quads), and so are tiles along the edges of such shade next to the sun, with the shade's
-   light brought up to the sun's (``find_gcp.deep_shade.shade_edges``: a print across the edge
-   has cells in both lights); a read in either must read as the same id in the light its frame
-   shows in the photo (:func:`reads_in_shadow`), and their quads that read as no id are read so
-   last (step 6);
+   quads), and so are tiles along the edges of such shade next to the sun and along its bands,
+   with the shade's light brought up to the sun's (``find_gcp.deep_shade.shade_edges``: a print
+   across the edge has cells in both lights); a read in either must read as the same id in the
+   light its frame shows in the photo (:func:`reads_in_shadow`), and their quads that read as no
+   id are read so last (step 6). A read of any step of 16 px or more that lies in such a tile
+   and does not hold up in the photo is measured in the tile's light (:func:`measured_in_tile`):
+   across a band or an edge of full shade ECC runs off in the photo from every start;
 2. dark blobs that hold light holes (a marker's white cells) are found in one more threshold
    of the photo (:func:`marker_blobs`), whatever their outline; their outlines' long straight
    runs give candidate quads (:func:`outline_quads`), which are read the same way. Large prints
@@ -78,6 +80,7 @@ template search's reads their own template margin instead).
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from functools import lru_cache
 from typing import TYPE_CHECKING, List, Optional, Sequence, Tuple
@@ -86,7 +89,7 @@ import cv2
 import numpy as np
 
 from . import dictionaries
-from .deep_shade import dark_regions, shade_edges, stretched
+from .deep_shade import EdgeTile, dark_regions, shade_edges, stretched
 from .detect import clockwise, frame_light, frame_values, mean_side, sample_cells_of
 from .opencv_cells import Doubtful
 from .refine import LARGE_SHADOW_SIDE_PX
@@ -665,7 +668,7 @@ def upsampled_reads(gray: np.ndarray, detector: "Detector", regions: Sequence[Bo
 
 
 def deep_shade_reads(gray: np.ndarray, detector: "Detector", unread: Optional[List[np.ndarray]] = None,
-                     half: Optional[np.ndarray] = None) -> List[Read]:
+                     half: Optional[np.ndarray] = None, edges: Optional[Sequence[EdgeTile]] = None) -> List[Read]:
     """Reads (corners in photo pixels, id) in the regions of deep shade
     (:func:`find_gcp.deep_shade.dark_regions`), each stretched to the contrast a print in the
     light has (:func:`find_gcp.deep_shade.stretched`), and along the edges of deep shade next to
@@ -678,10 +681,11 @@ def deep_shade_reads(gray: np.ndarray, detector: "Detector", unread: Optional[Li
     such ids fit (a 31 px look-alike read as survey id 14 on OpenCV 4.8, full-shade bench seed 1).
     The quads that read as no id there are added to ``unread`` (photo pixels),
     when given, to be read in the light their frames show in the photo (:func:`reads_in_shadow`).
-    ``half``: the photo at half its size, when at hand."""
+    ``half``: the photo at half its size, when at hand; ``edges``: the tiles along the edges,
+    when at hand (:func:`find_gcp.deep_shade.shade_edges`)."""
     dictionary, border_bits = detector.config.dictionary, detector.border_bits
     regions = [(box, stretched(gray[box[1]:box[3], box[0]:box[2]], core), False) for box, core in dark_regions(gray)]
-    regions += [(box, image, True) for box, image in shade_edges(gray, half)]
+    regions += [(tile.box, tile.image, True) for tile in (shade_edges(gray, half) if edges is None else edges)]
     reads: List[Read] = []
     for (c0, r0, c1, r1), image, edge in regions:
         if image is None:
@@ -700,6 +704,40 @@ def deep_shade_reads(gray: np.ndarray, detector: "Detector", unread: Optional[Li
         reads.extend((np.asarray(quad, dtype=np.float64) + [c0, r0], marker_id) for quad, marker_id in local)
         logger.debug("deep shade at (%d, %d)-(%d, %d): %d reads", c0, r0, c1, r1, len(local))
     return reads
+
+
+def measured_in_tile(detector: "Detector", edges: Sequence[EdgeTile], quad: np.ndarray, marker_id: int,
+                     image: str = "") -> Optional[MarkerDetection]:
+    """A read of :data:`~find_gcp.refine.LARGE_SHADOW_SIDE_PX` or more that does not hold up in
+    the photo, measured (``Detector.measure``, as every second-look read) in the light of the
+    edge tile it lies in best (:class:`find_gcp.deep_shade.EdgeTile`, not smoothed), in photo
+    pixels; None where it lies in none or does not hold up there either. Under a band of full
+    shade across the print, or across the edge of one, ECC runs off in the photo from every
+    start; with the shade's light brought up it does not. Its decode margin and contrast are
+    those of the tile's light. The caller checks it in its frame's light in the photo
+    (:func:`_frame_reads_other`). Under 16 px a look-alike read so: a dark square with one light
+    square inside, 13 px, as survey id 6 (full-shade bench seed 1, OpenCV 5.1). Spot-like ids
+    are not measured so, as they are not read in the tiles (:func:`deep_shade_reads`): a 34 px
+    quad inside a 46 px print of id 9 across an edge, whose one light cell in the sun the tile's
+    light left alone, measured as id 14 (``tests/test_deep_shade.py``)."""
+    q = np.asarray(quad, dtype=np.float64).reshape(4, 2)
+    if (not edges or mean_side(q) < LARGE_SHADOW_SIDE_PX
+            or dictionaries.spot_like(detector.config.dictionary, int(marker_id))):
+        return None
+    lo, hi = q.min(axis=0), q.max(axis=0)
+    room = [min(lo[0] - c0, lo[1] - r0, c1 - 1 - hi[0], r1 - 1 - hi[1]) for (c0, r0, c1, r1) in (t.box for t in edges)]
+    best = int(np.argmax(room))
+    if room[best] < 0:
+        return None
+    tile = edges[best]
+    origin = np.asarray(tile.box[:2], dtype=np.float64)
+    d = detector.measure(tile.relit, q - origin, marker_id, image, require_fit=MAX_FIT_RESIDUAL)
+    if d is None:
+        return None
+    logger.debug("%s: marker %d at (%.1f, %.1f) measured in the light of a tile along deep shade", image or "image",
+                 marker_id, d.col + origin[0], d.row + origin[1])
+    return dataclasses.replace(d, corners=tuple((c + origin[0], r + origin[1]) for c, r in d.corners),
+                               centre=(d.centre[0] + origin[0], d.centre[1] + origin[1]))
 
 
 #: the paper pass: adaptive threshold window (px) and how far above the local mean (grey
@@ -762,11 +800,16 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
     # quads read as a wrong id or as none: read again in a shadow's light, last
     misread: List[np.ndarray] = [np.asarray(q, dtype=np.float64) for q in dropped]
     dictionary, border_bits = detector.config.dictionary, detector.border_bits
+    half = _half(gray) if min(gray.shape) >= BLOB_MIN_PX else None  # no marker fits (and a 1-pixel photo has no half)
+    edges = shade_edges(gray, half)  # a read that does not hold up in the photo is measured in their light
 
     def accept(quad: np.ndarray, marker_id: int, in_frame_light: bool = False) -> bool:
         if _tried(marker_id, quad, failed):
             return False
         d = detector.measure(gray, quad, marker_id, image, require_fit=MAX_FIT_RESIDUAL)
+        if d is None:  # across a deep shade's edge or band: in the light of its tile, if one holds it
+            d = measured_in_tile(detector, edges, quad, marker_id, image)
+            in_frame_light = in_frame_light or d is not None
         if d is not None and in_frame_light and _frame_reads_other(gray, d, dictionary, border_bits):
             d = None
         if d is None:
@@ -795,8 +838,7 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
             misread.append(quad)
             if mean_side(quad) < square_max:
                 unread.append(quad)
-    half = _half(gray) if min(gray.shape) >= BLOB_MIN_PX else None  # no marker fits (and a 1-pixel photo has no half)
-    for quad, marker_id in deep_shade_reads(gray, detector, misread, half):
+    for quad, marker_id in deep_shade_reads(gray, detector, misread, half, edges):
         if not known.near(quad):
             accept(quad, marker_id, in_frame_light=True)
     if half is None:

@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from find_gcp import refine, second_look
+from find_gcp import deep_shade, refine, second_look
 from find_gcp.deep_shade import DARK_LIGHT, dark_regions, shade_edges, stretched
 from find_gcp.detect import Detector, build_config
 from find_gcp.synthetic.camera import Camera
@@ -108,7 +108,7 @@ def _edge_view(seed: int, darkness: float = 0.88):
     return view, gray
 
 
-def _found_across_the_edge(monkeypatch, edges: bool = True, shadow_first: bool = True):
+def _found_across_the_edge(monkeypatch, edges: bool = True, shadow_first: bool = True, in_tiles: bool = True):
     """(prints found within 1 px of the truth, other reads) over two photos of :func:`_edge_view`."""
     detector = Detector(build_config(dictionary="DICT_3X3_32"))
     found = other = 0
@@ -117,6 +117,8 @@ def _found_across_the_edge(monkeypatch, edges: bool = True, shadow_first: bool =
             m.setattr(second_look, "shade_edges", lambda *args: [])
         if not shadow_first:
             m.setattr(refine, "_aligned_in_shadow_first", lambda *args: None)
+        if not in_tiles:
+            m.setattr(second_look, "measured_in_tile", lambda *args: None)
         for seed in (5, 6):
             view, gray = _edge_view(seed)
             truth = {t.marker_id: t for t in view.visible_markers()}
@@ -132,13 +134,16 @@ def _found_across_the_edge(monkeypatch, edges: bool = True, shadow_first: bool =
 def test_prints_across_the_edge_of_full_shade_are_read(monkeypatch):
     # each print lies half in the sun and half in a shade that takes 88 % of the light: no
     # threshold reads its cells, and ECC with the plain template runs off. Read in the tiles
-    # along the edge with the shade's light brought up (deep_shade.shade_edges) and aligned in
-    # the edge from its quad (refine._aligned_in_shadow_first); OpenCV 5.1 / 4.8 found 11 / 13
-    # of the 20, 5 / 6 without the tiles, 3 / 4 without the alignment, 2 / 2 without either
+    # along the edge with the shade's light brought up (deep_shade.shade_edges), then aligned in
+    # the edge from its quad (refine._aligned_in_shadow_first) or, where that does not hold up,
+    # measured in the tile's light (second_look.measured_in_tile); OpenCV 5.1 / 4.8 found 20 / 20
+    # of the 20, 5 / 6 without the tiles, 18 / 18 without the alignment from the quad, 14 / 15
+    # without the measure in the tiles, 4 / 4 without either (11 / 13 before the tiles' light was
+    # measured along the edge, deep_shade.EDGE_LINE_PX, and reads were measured in it)
     found, other = _found_across_the_edge(monkeypatch)
-    assert found >= 9 and other == 0
-    assert _found_across_the_edge(monkeypatch, edges=False)[0] <= found - 4
-    assert _found_across_the_edge(monkeypatch, shadow_first=False)[0] <= found - 4
+    assert found >= 18 and other == 0
+    assert _found_across_the_edge(monkeypatch, edges=False)[0] <= found - 10
+    assert _found_across_the_edge(monkeypatch, shadow_first=False, in_tiles=False)[0] <= found - 10
 
 
 def test_a_read_in_the_tiles_must_read_alike_in_its_frames_light():
@@ -162,14 +167,14 @@ def test_shade_edges_lie_along_the_edge_of_full_shade_alone():
     tiles = shade_edges(gray)
     assert tiles
     centres = np.array([t.centre for t in view.visible_markers()])
-    for (c0, r0, c1, r1), image in tiles:
+    for (c0, r0, c1, r1), image, _ in tiles:
         assert image.shape == (r1 - r0, c1 - c0)
         # every tile holds part of the edge, which runs through the prints
         inside = (centres[:, 0] >= c0 - 200) & (centres[:, 0] < c1 + 200) & (centres[:, 1] >= r0 - 200) & (centres[:, 1] < r1 + 200)
         assert inside.any()
     # the shade next to the sun is brought up towards the sun's light
     checked = 0
-    for (c0, r0, c1, r1), image in tiles:
+    for (c0, r0, c1, r1), image, _ in tiles:
         crop = gray[r0:r1, c0:c1]
         sun = cv2.dilate((crop > 60).astype(np.uint8), np.ones((61, 61), np.uint8)) > 0
         near = (crop < 30) & sun  # in the shade, within 30 px of the sun
@@ -181,3 +186,123 @@ def test_shade_edges_lie_along_the_edge_of_full_shade_alone():
     assert shade_edges(_edge_view(5, darkness=0.5)[1]) == []
     assert shade_edges(_view("DICT_3X3_32", 235, 0.5)[1]) == []
     assert shade_edges(np.full((40, 40), 10, np.uint8)) == []  # too small to map
+
+
+@lru_cache(maxsize=None)
+def _band_view(seed: int, darkness: float = 0.88, width_px: float = 24.0):
+    """(rendered once per arguments, read-only) Eight 3x3 prints of 0.7-1.2 m (33-55 px), white
+    and grey in turn, along a line across a 1200 x 900 photo, each within 0.25 of its side of
+    it; a band of shade ``width_px`` wide (a pole's shadow, narrower than every print) taking
+    ``darkness`` of the light runs along that line, so that it crosses every print."""
+    cam = Camera.nadir(1200, 900, focal_px=1400, x=0, y=0, altitude=30)
+    rng = np.random.default_rng(seed)
+    turn = math.radians(-25.0)
+    along, normal = np.array([math.cos(turn), math.sin(turn)]), np.array([-math.sin(turn), math.cos(turn)])
+    specs = []
+    for k in range(8):
+        side = float(rng.uniform(0.7, 1.2))
+        x, y = (-8 + 16 * k / 7) * along + float(rng.uniform(-0.25, 0.25)) * side * normal
+        specs.append(MarkerSpec(k + 1, float(x), float(y), side_m=side, rotation_deg=float(rng.uniform(0, 90)),
+                                dictionary="DICT_3X3_32", white=95.0 if k % 2 else 235.0,
+                                quiet_zone_cells=2.0 if k % 2 else 1.0))
+    ends = cam.project([[m.x, m.y, m.z] for m in (specs[0], specs[-1])])
+    angle = math.degrees(math.atan2(*(ends[1] - ends[0])[::-1]))
+    shadow = Shadow(float(ends[0][0]), float(ends[0][1]), angle, darkness=darkness, softness_px=4.0, width_px=width_px)
+    view = render_view(cam, specs, seed=seed, effects=Effects(blur_sigma=0.6, noise_sigma=2.0, jpeg_quality=90,
+                                                              shadows=(shadow,)))
+    gray = cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY)
+    gray.setflags(write=False)
+    return view, gray, shadow
+
+
+def _found_under_the_band(monkeypatch, in_tiles: bool = True, old_tiles: bool = False):
+    """(prints found within 0.5 px of the truth, other reads) over two photos of :func:`_band_view`."""
+    detector = Detector(build_config(dictionary="DICT_3X3_32"))
+    found = other = 0
+    with monkeypatch.context() as m:
+        if not in_tiles:
+            m.setattr(second_look, "measured_in_tile", lambda *args: None)
+        if old_tiles:  # the map's closing of 9 cells, and the tiles' light by a square closing alone
+            m.setattr(deep_shade, "EDGE_CLOSE", 9)
+            m.setattr(deep_shade, "_run_axis", lambda *args: None)
+        for seed in (1, 2):
+            view, gray, _ = _band_view(seed)
+            truth = {t.marker_id: t for t in view.visible_markers()}
+            for d in detector.detect(gray).detections:
+                t = truth.get(d.marker_id)
+                if t is not None and math.hypot(d.col - t.centre[0], d.row - t.centre[1]) < 0.5:
+                    found += 1
+                else:
+                    other += 1
+    return found, other
+
+
+def test_prints_under_a_band_of_full_shade_are_read(monkeypatch):
+    # a band of shade 24 px wide taking 88 % of the light crosses each of 16 prints of 33-55 px:
+    # their black borders run into it, and in the photo ECC runs off from every start. Found in
+    # the tiles along the band, whose light is measured along it (deep_shade._closed_along), and
+    # measured in the tile's light (second_look.measured_in_tile): OpenCV 5.1 found 13 of the 16,
+    # none without the measure in the tile, none with the tiles as they were (a closing of the
+    # map that took the band out, the light measured by a square closing)
+    found, other = _found_under_the_band(monkeypatch)
+    assert found >= 11 and other == 0
+    assert _found_under_the_band(monkeypatch, in_tiles=False)[0] <= 2
+    assert _found_under_the_band(monkeypatch, old_tiles=True)[0] <= 2
+
+
+def test_shade_edges_bring_up_a_band_of_shade_narrower_than_a_print():
+    view, gray, shadow = _band_view(1)
+    band = shadow.factor(gray.shape) < 0.2  # the band's full shade
+    centres = np.array([t.centre for t in view.visible_markers()])
+    prints = np.zeros(gray.shape, np.uint8)
+    for c, r in centres:
+        cv2.circle(prints, (int(c), int(r)), 60, 1, -1)
+    tiles = shade_edges(gray)
+    assert tiles
+    covered = np.zeros(gray.shape, bool)
+    checked = 0
+    for (c0, r0, c1, r1), image, relit in tiles:
+        assert image.shape == relit.shape == (r1 - r0, c1 - c0)
+        covered[r0:r1, c0:c1] = True
+        # the band's ground away from the prints is brought up to about the sun's level beside it
+        crop, in_band = gray[r0:r1, c0:c1], band[r0:r1, c0:c1]
+        away = in_band & (prints[r0:r1, c0:c1] == 0)
+        if away.sum() > 500:
+            assert relit[away].mean() > 3 * crop[away].mean()
+            assert relit[away].mean() > 0.6 * np.median(crop[~in_band])
+            checked += 1
+    assert checked >= 3
+    assert all(covered[int(r), int(c)] for c, r in centres)  # every print lies in a tile
+
+
+def test_the_old_map_took_a_narrow_band_out(monkeypatch):
+    # a closing of 9 map cells (36 px) takes a band of 24 px out of the map as if it were ink
+    _, gray, _ = _band_view(1)
+    monkeypatch.setattr(deep_shade, "EDGE_CLOSE", 9)
+    assert shade_edges(gray) == []
+
+
+def test_a_read_is_measured_in_a_tile_only_when_large_and_inside_one():
+    class Recorder:
+        config = SimpleNamespace(dictionary="DICT_3X3_32")
+
+        def __init__(self):
+            self.quads = []
+
+        def measure(self, gray, quad, marker_id, image="", require_fit=None):
+            self.quads.append((gray.shape, np.asarray(quad), require_fit))
+            return None
+
+    relit = np.zeros((100, 100), np.uint8)
+    tiles = [deep_shade.EdgeTile((200, 300, 300, 400), relit, relit)]
+    square = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], dtype=np.float64)
+    detector = Recorder()
+    assert second_look.measured_in_tile(detector, tiles, 12 * square + [250, 350], 3) is None  # 12 px: not tried
+    assert second_look.measured_in_tile(detector, tiles, 20 * square + [290, 350], 3) is None  # past the tile's side
+    assert second_look.measured_in_tile(detector, [], 20 * square + [250, 350], 3) is None  # no tile
+    assert second_look.measured_in_tile(detector, tiles, 20 * square + [250, 350], 14) is None  # spot-like id
+    assert detector.quads == []
+    assert second_look.measured_in_tile(detector, tiles, 20 * square + [250, 350], 3) is None  # tried, not held up
+    (shape, quad, require_fit), = detector.quads
+    assert shape == (100, 100) and np.allclose(quad, 20 * square + [50, 50])
+    assert require_fit == second_look.MAX_FIT_RESIDUAL
