@@ -82,36 +82,43 @@ def test_a_photo_of_deep_shade_without_markers_reads_none():
         assert Detector(build_config(dictionary=dictionary)).detect(gray).detections == ()
 
 
-@lru_cache(maxsize=None)
-def _edge_view(seed: int, darkness: float = 0.88):
-    """(rendered once per arguments, read-only) Ten 3x3 prints of 0.5-1.2 m (23-56 px), white and grey in turn, along a line across a
-    1200 x 900 photo, each within 0.3 of its side of the line; the edge of a shade taking
-    ``darkness`` of the light runs along that line, so that it crosses every print."""
+def _prints_along_a_line(seed: int, count: int, sides_m: tuple, spread: float, turn_deg: float,
+                         darkness: float, width_px=None):
+    """(view, gray read-only, shadow) of ``count`` 3x3 prints of ``sides_m`` (m), white and grey
+    in turn, along a line across a 1200 x 900 photo, each within ``spread`` of its side of it,
+    and a shadow taking ``darkness`` of the light along that line: the edge of a half-plane, or a
+    band ``width_px`` wide, so that it crosses every print."""
     cam = Camera.nadir(1200, 900, focal_px=1400, x=0, y=0, altitude=30)
     rng = np.random.default_rng(seed)
-    turn = math.radians(35.0)
+    turn = math.radians(turn_deg)
     along, normal = np.array([math.cos(turn), math.sin(turn)]), np.array([-math.sin(turn), math.cos(turn)])
     specs = []
-    for k in range(10):
-        side = float(rng.uniform(0.5, 1.2))
-        x, y = (-8 + 16 * k / 9) * along + float(rng.uniform(-0.3, 0.3)) * side * normal
+    for k in range(count):
+        side = float(rng.uniform(*sides_m))
+        x, y = (-8 + 16 * k / (count - 1)) * along + float(rng.uniform(-spread, spread)) * side * normal
         specs.append(MarkerSpec(k + 1, float(x), float(y), side_m=side, rotation_deg=float(rng.uniform(0, 90)),
                                 dictionary="DICT_3X3_32", white=95.0 if k % 2 else 235.0,
                                 quiet_zone_cells=2.0 if k % 2 else 1.0))
     ends = cam.project([[m.x, m.y, m.z] for m in (specs[0], specs[-1])])
     angle = math.degrees(math.atan2(*(ends[1] - ends[0])[::-1]))
-    shadow = Shadow(float(ends[0][0]), float(ends[0][1]), angle, darkness=darkness, softness_px=4.0)
+    shadow = Shadow(float(ends[0][0]), float(ends[0][1]), angle, darkness=darkness, softness_px=4.0, width_px=width_px)
     view = render_view(cam, specs, seed=seed, effects=Effects(blur_sigma=0.6, noise_sigma=2.0, jpeg_quality=90,
                                                               shadows=(shadow,)))
     gray = cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY)
     gray.setflags(write=False)
-    return view, gray
+    return view, gray, shadow
+
+
+@lru_cache(maxsize=None)
+def _edge_view(seed: int, darkness: float = 0.88):
+    """(rendered once per arguments) Ten prints of 0.5-1.2 m (23-56 px), each within 0.3 of its
+    side of the edge of a shade taking ``darkness`` of the light (:func:`_prints_along_a_line`)."""
+    return _prints_along_a_line(seed, 10, (0.5, 1.2), 0.3, 35.0, darkness)[:2]
 
 
 def _found_across_the_edge(monkeypatch, edges: bool = True, shadow_first: bool = True, in_tiles: bool = True):
     """(prints found within 1 px of the truth, other reads) over two photos of :func:`_edge_view`."""
     detector = Detector(build_config(dictionary="DICT_3X3_32"))
-    found = other = 0
     with monkeypatch.context() as m:
         if not edges:
             m.setattr(second_look, "shade_edges", lambda *args: [])
@@ -119,15 +126,20 @@ def _found_across_the_edge(monkeypatch, edges: bool = True, shadow_first: bool =
             m.setattr(refine, "_aligned_in_shadow_first", lambda *args: None)
         if not in_tiles:
             m.setattr(second_look, "measured_in_tile", lambda *args: None)
-        for seed in (5, 6):
-            view, gray = _edge_view(seed)
-            truth = {t.marker_id: t for t in view.visible_markers()}
-            for d in detector.detect(gray).detections:
-                t = truth.get(d.marker_id)
-                if t is not None and math.hypot(d.col - t.centre[0], d.row - t.centre[1]) < 1.0:
-                    found += 1
-                else:
-                    other += 1
+        return _found(detector, [_edge_view(seed) for seed in (5, 6)], 1.0)
+
+
+def _found(detector, views, within_px: float):
+    """(prints found within ``within_px`` of the truth, other reads) over ``views`` ((view, gray, ...) each)."""
+    found = other = 0
+    for view, gray, *_ in views:
+        truth = {t.marker_id: t for t in view.visible_markers()}
+        for d in detector.detect(gray).detections:
+            t = truth.get(d.marker_id)
+            if t is not None and math.hypot(d.col - t.centre[0], d.row - t.centre[1]) < within_px:
+                found += 1
+            else:
+                other += 1
     return found, other
 
 
@@ -190,51 +202,22 @@ def test_shade_edges_lie_along_the_edge_of_full_shade_alone():
 
 @lru_cache(maxsize=None)
 def _band_view(seed: int, darkness: float = 0.88, width_px: float = 24.0):
-    """(rendered once per arguments, read-only) Eight 3x3 prints of 0.7-1.2 m (33-55 px), white
-    and grey in turn, along a line across a 1200 x 900 photo, each within 0.25 of its side of
-    it; a band of shade ``width_px`` wide (a pole's shadow, narrower than every print) taking
-    ``darkness`` of the light runs along that line, so that it crosses every print."""
-    cam = Camera.nadir(1200, 900, focal_px=1400, x=0, y=0, altitude=30)
-    rng = np.random.default_rng(seed)
-    turn = math.radians(-25.0)
-    along, normal = np.array([math.cos(turn), math.sin(turn)]), np.array([-math.sin(turn), math.cos(turn)])
-    specs = []
-    for k in range(8):
-        side = float(rng.uniform(0.7, 1.2))
-        x, y = (-8 + 16 * k / 7) * along + float(rng.uniform(-0.25, 0.25)) * side * normal
-        specs.append(MarkerSpec(k + 1, float(x), float(y), side_m=side, rotation_deg=float(rng.uniform(0, 90)),
-                                dictionary="DICT_3X3_32", white=95.0 if k % 2 else 235.0,
-                                quiet_zone_cells=2.0 if k % 2 else 1.0))
-    ends = cam.project([[m.x, m.y, m.z] for m in (specs[0], specs[-1])])
-    angle = math.degrees(math.atan2(*(ends[1] - ends[0])[::-1]))
-    shadow = Shadow(float(ends[0][0]), float(ends[0][1]), angle, darkness=darkness, softness_px=4.0, width_px=width_px)
-    view = render_view(cam, specs, seed=seed, effects=Effects(blur_sigma=0.6, noise_sigma=2.0, jpeg_quality=90,
-                                                              shadows=(shadow,)))
-    gray = cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY)
-    gray.setflags(write=False)
-    return view, gray, shadow
+    """(rendered once per arguments) Eight prints of 0.7-1.2 m (33-55 px), each within 0.25 of its
+    side of the middle of a band of shade ``width_px`` wide (a pole's shadow, narrower than every
+    print) taking ``darkness`` of the light (:func:`_prints_along_a_line`)."""
+    return _prints_along_a_line(seed, 8, (0.7, 1.2), 0.25, -25.0, darkness, width_px)
 
 
 def _found_under_the_band(monkeypatch, in_tiles: bool = True, old_tiles: bool = False):
     """(prints found within 0.5 px of the truth, other reads) over two photos of :func:`_band_view`."""
     detector = Detector(build_config(dictionary="DICT_3X3_32"))
-    found = other = 0
     with monkeypatch.context() as m:
         if not in_tiles:
             m.setattr(second_look, "measured_in_tile", lambda *args: None)
         if old_tiles:  # the map's closing of 9 cells, and the tiles' light by a square closing alone
             m.setattr(deep_shade, "EDGE_CLOSE", 9)
             m.setattr(deep_shade, "_run_axis", lambda *args: None)
-        for seed in (1, 2):
-            view, gray, _ = _band_view(seed)
-            truth = {t.marker_id: t for t in view.visible_markers()}
-            for d in detector.detect(gray).detections:
-                t = truth.get(d.marker_id)
-                if t is not None and math.hypot(d.col - t.centre[0], d.row - t.centre[1]) < 0.5:
-                    found += 1
-                else:
-                    other += 1
-    return found, other
+        return _found(detector, [_band_view(seed) for seed in (1, 2)], 0.5)
 
 
 def test_prints_under_a_band_of_full_shade_are_read(monkeypatch):
