@@ -235,14 +235,18 @@ def shade_edges(gray: np.ndarray, half: Optional[np.ndarray] = None) -> List[Edg
     # OpenCV's element-wise operations on the 8-bit maps: numpy's cost several times more
     edge = cv2.bitwise_and(cv2.compare(ground, cv2.convertScaleAbs(lit, alpha=EDGE_RATIO), cv2.CMP_LT),
                            cv2.compare(lit, DARK_LIGHT, cv2.CMP_GE))
-    if not cv2.countNonZero(edge):
+    # no run can be long where all the map's edge cells lie in a smaller box (most photos: the
+    # components are labelled within that box alone, 11 ms on a 20 MP photo's whole map)
+    x, y, bw, bh = cv2.boundingRect(edge)
+    if max(bw, bh) * EDGE_SCALE < EDGE_MIN_LENGTH_PX:
         return []
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(edge, connectivity=8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(edge[y:y + bh, x:x + bw], connectivity=8)
     long = np.flatnonzero(np.maximum(stats[1:, 2], stats[1:, 3]) * EDGE_SCALE >= EDGE_MIN_LENGTH_PX) + 1
     if not len(long):
         return []
     rows, cols = np.nonzero(np.isin(labels, long))
     runs = labels[rows, cols]
+    rows, cols = rows + y, cols + x
     tiles = sorted(set(zip((rows * EDGE_SCALE) // EDGE_TILE_PX, (cols * EDGE_SCALE) // EDGE_TILE_PX)))
     lit = lit.astype(np.float32)
     reach = EDGE_TILE_PX / EDGE_SCALE  # map cells either way of a tile's middle
