@@ -69,8 +69,17 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
-import cv2
-import numpy as np
+# numpy's BLAS on one thread, as find-gcp's workers run it (find_gcp.workers.ONE_THREAD), set
+# before numpy loads it: both methods are timed on one core. With a thread per core the
+# alignment's small matrix products took turns with another process's on the same cores: two
+# benches run side by side measured find-gcp at 12.7x plain OpenCV's time (OpenCV 5.1, seed 1),
+# one alone with one BLAS thread 8.1x; while another process ran, a product of 56 steps took
+# 1.5 ms with two BLAS threads against 0.19 with one
+for _name in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
 
 from find_gcp.detect import Detector, build_config
 from find_gcp.dictionaries import get_dictionary, marker_cells, resolve_name
@@ -566,7 +575,7 @@ def report(scenes: Sequence[Scene], scores: Dict[str, Score], times: Dict[str, f
     total_mp = len(mix) * mp
     ms = {n: 1000 * t / total_mp for n, t in times.items()}
     ratio = ms["find-gcp"] / ms["baseline"]
-    print(f"\ndetection time, sum of per-image best of {repeats}, 1 OpenCV thread ({total_mp:.0f} MP; "
+    print(f"\ndetection time, sum of per-image best of {repeats}, 1 OpenCV and 1 BLAS thread ({total_mp:.0f} MP; "
           f"rendering took {t_render:.0f} s)")
     print(f"{'ms per MP':44}{ms['baseline']:>14.1f}  {ms['find-gcp']:>14.1f}   ratio {ratio:.2f}")
 

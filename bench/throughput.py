@@ -29,8 +29,13 @@ import tempfile
 import time
 from pathlib import Path
 
-import cv2
-import numpy as np
+# numpy's BLAS on one thread in this process too, as in find-gcp's workers
+# (find_gcp.workers.ONE_THREAD), set before numpy loads it: detection alone is timed on one core
+for _name in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
 
 from find_gcp.detect import build_config
 from find_gcp.images import read_gray
