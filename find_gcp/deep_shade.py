@@ -34,7 +34,7 @@ in the photo (``second_look.reads_in_shadow``): in a tile a white cell deep in t
 still come out dark, and in the 3x3 set that is another id. The read is then aligned in the
 photo in the shadow's edge (``refine``); a read of 16 px or more that does not hold up there is
 measured in its tile's light (``second_look.measured_in_tile``: across a band or an edge of full shade
-ECC runs off in the photo). A photo without such an edge costs the map: 4-5 ms on 20 MP.
+ECC runs off in the photo). A photo without such an edge costs the map: about 7 ms on 20 MP.
 """
 
 from __future__ import annotations
@@ -257,8 +257,8 @@ def shade_edges(gray: np.ndarray, half: Optional[np.ndarray] = None) -> List[Edg
         crop = gray[r0:r1, c0:c1]
         # the run with most cells within reach, and its direction there
         near = (np.abs(rows - (r0 + r1) / (2 * EDGE_SCALE)) < reach) & (np.abs(cols - (c0 + c1) / (2 * EDGE_SCALE)) < reach)
-        run = np.bincount(runs[near]).argmax()
-        along = _run_axis(cols[near & (runs == run)], rows[near & (runs == run)])
+        mine = near & (runs == np.bincount(runs[near]).argmax())
+        along = _run_axis(cols[mine], rows[mine])
         if along is None:
             closed = cv2.morphologyEx(crop, cv2.MORPH_CLOSE, np.ones((EDGE_SQUARE_PX, EDGE_SQUARE_PX), np.uint8))
         else:
