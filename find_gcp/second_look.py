@@ -667,12 +667,13 @@ def upsampled_reads(gray: np.ndarray, detector: "Detector", regions: Sequence[Bo
     return reads, doubtful
 
 
-def deep_shade_reads(gray: np.ndarray, detector: "Detector", unread: Optional[List[np.ndarray]] = None,
-                     half: Optional[np.ndarray] = None, edges: Optional[Sequence[EdgeTile]] = None) -> List[Read]:
+def deep_shade_reads(gray: np.ndarray, detector: "Detector", edges: Sequence[EdgeTile],
+                     unread: Optional[List[np.ndarray]] = None) -> List[Read]:
     """Reads (corners in photo pixels, id) in the regions of deep shade
     (:func:`find_gcp.deep_shade.dark_regions`), each stretched to the contrast a print in the
-    light has (:func:`find_gcp.deep_shade.stretched`), and along the edges of deep shade next to
-    the sun (:func:`find_gcp.deep_shade.shade_edges`), with the shade's light brought up to the
+    light has (:func:`find_gcp.deep_shade.stretched`), and in the tiles along the edges of deep
+    shade next to the sun (``edges``: :func:`find_gcp.deep_shade.shade_edges`, which
+    :func:`look_again` maps before any read is measured), with the shade's light brought up to the
     sun's; each read there as the photo is read: OpenCV's reads (those that hang on a half-light
     cell left out on every version, ``Detector.aruco_reads``), then the quads it rejected and
     the blob pass's outline quads (:func:`read_quads`; a stone on the quiet zone breaks a quad in
@@ -680,12 +681,10 @@ def deep_shade_reads(gray: np.ndarray, detector: "Detector", unread: Optional[Li
     the light brought up there brings up the shade's noise and texture too, in light specks that
     such ids fit (a 31 px look-alike read as survey id 14 on OpenCV 4.8, full-shade bench seed 1).
     The quads that read as no id there are added to ``unread`` (photo pixels),
-    when given, to be read in the light their frames show in the photo (:func:`reads_in_shadow`).
-    ``half``: the photo at half its size, when at hand; ``edges``: the tiles along the edges,
-    when at hand (:func:`find_gcp.deep_shade.shade_edges`)."""
+    when given, to be read in the light their frames show in the photo (:func:`reads_in_shadow`)."""
     dictionary, border_bits = detector.config.dictionary, detector.border_bits
     regions = [(box, stretched(gray[box[1]:box[3], box[0]:box[2]], core), False) for box, core in dark_regions(gray)]
-    regions += [(tile.box, tile.image, True) for tile in (shade_edges(gray, half) if edges is None else edges)]
+    regions += [(tile.box, tile.image, True) for tile in edges]
     reads: List[Read] = []
     for (c0, r0, c1, r1), image, edge in regions:
         if image is None:
@@ -838,7 +837,7 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
             misread.append(quad)
             if mean_side(quad) < square_max:
                 unread.append(quad)
-    for quad, marker_id in deep_shade_reads(gray, detector, misread, half, edges):
+    for quad, marker_id in deep_shade_reads(gray, detector, edges, misread):
         if not known.near(quad):
             accept(quad, marker_id, in_frame_light=True)
     if half is None:
