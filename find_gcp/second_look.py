@@ -29,8 +29,8 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
    quads), and so are tiles along the edges of such shade next to the sun and along its bands,
    with the shade's light brought up to the sun's (``find_gcp.deep_shade.shade_edges``: a print
    across the edge has cells in both lights); a read in either must read as the same id in the
-   light its frame shows in the photo (:func:`reads_in_shadow`), and their quads that read as no
-   id are read so last (step 6). A read of any step of 16 px or more that lies in such a tile
+   light its frame shows in the photo (:func:`reads_in_shadow`), at its measured corners and at
+   the quad it was read at, and their quads that read as no id are read so last (step 6). A read of any step of 16 px or more that lies in such a tile
    and does not hold up in the photo is measured in the tile's light (:func:`measured_in_tile`):
    across a band or an edge of full shade ECC runs off in the photo from every start;
 2. dark blobs that hold light holes (a marker's white cells) are found in one more threshold
@@ -147,13 +147,23 @@ def _codes(dictionary: str) -> Tuple[np.ndarray, np.ndarray]:
     return bits.reshape(n * 4, -1), keys
 
 
-def _frame_reads_other(gray: np.ndarray, d: MarkerDetection, dictionary: str, border_bits: int) -> bool:
+def _frame_reads_other(gray: np.ndarray, d: MarkerDetection, quad: np.ndarray, dictionary: str,
+                       border_bits: int) -> bool:
     """True when ``d``'s print, read in the light its frame shows in the photo
-    (:func:`reads_in_shadow`), reads as another id."""
-    read = reads_in_shadow(gray, [np.asarray(d.corners, dtype=np.float64)], dictionary, border_bits)[0]
-    if read is not None and read[1] != d.marker_id:
-        logger.debug("read %d at (%.1f, %.1f) dropped: its frame's light reads id %d", d.marker_id, d.col, d.row, read[1])
-        return True
+    (:func:`reads_in_shadow`), reads as another id, at its measured corners or at the ``quad``
+    it was read at. The quad counts as much as the corners: a 55 px white, strongly burnt print
+    of id 3 across the edge of full shade, its two-cell white bar in the shade, was read as id 9
+    in a tile (the bar, relit to 100 against the sun's 250, came out dark), fitted the photo under
+    its bars and was placed 4.7 px too large; at those corners its frame's ring lay on the shaded
+    ground beyond a one-cell quiet zone and read as no id, at the tile's quad it read as 3
+    (full-shade bench seed 1 rendered on OpenCV 4.8). Checked at both, that print and another of
+    id 9 in the photo are found, and the 3x3 and DICT_4X4_100 benches' other reads are unchanged."""
+    quads = [np.asarray(d.corners, dtype=np.float64), np.asarray(quad, dtype=np.float64).reshape(4, 2)]
+    for read in reads_in_shadow(gray, quads, dictionary, border_bits):
+        if read is not None and read[1] != d.marker_id:
+            logger.debug("read %d at (%.1f, %.1f) dropped: its frame's light reads id %d", d.marker_id, d.col, d.row,
+                         read[1])
+            return True
     return False
 
 
@@ -809,7 +819,7 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
         if d is None:  # across a deep shade's edge or band: in the light of its tile, if one holds it
             d = measured_in_tile(detector, edges, quad, marker_id, image)
             in_frame_light = in_frame_light or d is not None
-        if d is not None and in_frame_light and _frame_reads_other(gray, d, dictionary, border_bits):
+        if d is not None and in_frame_light and _frame_reads_other(gray, d, quad, dictionary, border_bits):
             d = None
         if d is None:
             failed.append((marker_id, np.asarray(quad, dtype=np.float64)))

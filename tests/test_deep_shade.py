@@ -169,9 +169,18 @@ def test_a_read_in_the_tiles_must_read_alike_in_its_frames_light():
     assert as_read is not None and as_read[1] == 25
     in_its_light = second_look.reads_in_shadow(gray, [corners], "DICT_3X3_32", 1)[0]
     assert in_its_light is not None and in_its_light[1] == 3
+    # ground without a print: its frame shows no light to read a print in
+    ground = corners + [0.0, 400.0]
+    assert second_look.reads_in_shadow(gray, [ground], "DICT_3X3_32", 1)[0] is None
     for marker_id, other in ((25, True), (3, False)):
         read = SimpleNamespace(corners=as_read[0], marker_id=marker_id, col=truth.centre[0], row=truth.centre[1])
-        assert second_look._frame_reads_other(gray, read, "DICT_3X3_32", 1) is other
+        assert second_look._frame_reads_other(gray, read, as_read[0], "DICT_3X3_32", 1) is other
+        # the quad it was read at counts as much as its measured corners: a read placed where its
+        # frame shows no light (a print measured off by a few pixels in the shade reads as none,
+        # OpenCV 4.8 full-shade bench) is still dropped when its quad reads as another id
+        moved = SimpleNamespace(corners=ground, marker_id=marker_id, col=truth.centre[0], row=truth.centre[1])
+        assert second_look._frame_reads_other(gray, moved, as_read[0], "DICT_3X3_32", 1) is other
+        assert second_look._frame_reads_other(gray, read, ground, "DICT_3X3_32", 1) is other
 
 
 def test_shade_edges_lie_along_the_edge_of_full_shade_alone():
