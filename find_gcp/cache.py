@@ -65,8 +65,9 @@ logger = logging.getLogger(__name__)
 #: does not align aligned from their quads in a shadow's edge, and prints across the edge of
 #: deep shade read in tiles with the shade's light brought up; 37: tiles along bands of deep shade
 #: too, their light measured along the band or edge, and reads that do not hold up in the photo
-#: measured in a tile's light)
-CACHE_VERSION = 37
+#: measured in a tile's light; 38: reads from deep shade checked in their frame's light at the
+#: quad they were read at as well)
+CACHE_VERSION = 38
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]
