@@ -585,9 +585,12 @@ def frame_light(values: np.ndarray, n: int, border_bits: int = 1,
     (``refine.shadow_steps``) is fitted to the frame as a black and a white level in the light
     and in the shade, and on the prints flagged ``large`` (sides of ``refine.LARGE_SHADOW_SIDE_PX``
     and more, as the bands are judged there) each band of shade too (``refine.COARSE_BANDS``: a
-    pole's shadow narrower than the print, whose two edges no one step explains; only those that
-    move the black level and the contrast alike, ``refine.band_is_light``). The best one
-    explains the frame when it leaves at most :data:`SHADOW_FRAME_RESIDUAL` of the frame's
+    pole's shadow narrower than the print, whose two edges no one step explains). Only steps
+    and bands that move the black level and the contrast alike count (``refine.band_is_light``):
+    shade scales both. A frame whose best step raised the black level from 49 to 106 and cut
+    the contrast from 186 to 142 (a 21 px print of another dictionary, whose light cells next to
+    its border the frame took in) read as survey id 7 in that light (full-shade bench seed 1,
+    OpenCV 4.8). The best one explains the frame when it leaves at most :data:`SHADOW_FRAME_RESIDUAL` of the frame's
     misfit without a step, and the two levels it gives are more than 2 grey levels apart in
     every cell.
 
@@ -600,6 +603,7 @@ def frame_light(values: np.ndarray, n: int, border_bits: int = 1,
     k = int(np.count_nonzero(~is_band))  # the steps come first, then the bands
     coef = np.einsum("sik,qk->qsi", op[:k], y)  # every step at once, (Q, S, 4)
     left = np.sum(np.square(np.einsum("ski,qsi->qsk", X[:k], coef) - y[:, None, :]), axis=2)
+    left[~band_is_light(coef[..., 2], coef[..., 3])] = np.inf  # a step too must be light
     rows = np.arange(len(y))
     best = np.argmin(left, axis=1)
     best_coef, best_left = coef[rows, best], left[rows, best]

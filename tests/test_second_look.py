@@ -410,6 +410,29 @@ def test_a_print_across_a_shadows_edge_is_read_in_the_light_its_frame_shows():
     assert misread >= 6, misread
 
 
+def _frame(lit, other):
+    """Frame values of a 3x3 print (7 x 7 cells with the ring), one (black, white) level pair on
+    each side of a diagonal through it, a little noise."""
+    rows, cols = np.mgrid[0:7, 0:7]
+    white = np.ones((7, 7), dtype=bool)
+    white[1:-1, 1:-1] = False  # the border black; the data cells are not used
+    far = rows + cols > 6
+    values = np.where(white, np.where(far, other[1], lit[1]), np.where(far, other[0], lit[0])).astype(np.float64)
+    return values.reshape(1, -1) + np.random.default_rng(0).normal(0, 1.0, (1, 49))
+
+
+def test_a_frame_is_read_in_a_shadows_light_only_where_the_step_could_be_light(monkeypatch):
+    # shade scales the black level and the contrast alike: a step that raises the black level
+    # and cuts the contrast is the light cells of another pattern taken in by the frame (a print
+    # of another dictionary read as survey id 7 so, full-shade bench on OpenCV 4.8)
+    shade = _frame((20, 235), (3, 40))
+    not_light = _frame((49, 235), (106, 248))
+    assert detect.frame_light(shade, 5)[2][0]
+    assert not detect.frame_light(not_light, 5)[2][0]
+    monkeypatch.setattr(detect, "band_is_light", lambda black, contrast: np.ones(np.shape(black), dtype=bool))
+    assert detect.frame_light(not_light, 5)[2][0]  # which any step's fit would explain
+
+
 def test_a_print_across_a_band_of_shade_is_read_in_the_light_its_frame_shows(monkeypatch):
     # a pole's shadow narrower than the print: its two edges cross the frame, which no one edge
     # explains, so without the bands (refine.COARSE_BANDS) the frame's light was not read at all
