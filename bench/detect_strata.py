@@ -8,6 +8,7 @@ false detections, centre error, time per megapixel, and a block of targets with 
     python bench/detect_strata.py --quick          # 16 photos + 4 negatives, a smoke test (< 1 min)
     python bench/detect_strata.py --scenes 300 --seed 2 --save /tmp/strata   # more, and keep them
     python bench/detect_strata.py --sides 60-100,100-160,160-250   # a low flight's larger prints
+    python bench/detect_strata.py --shade-darkness 0.8-0.93 --ragged   # a tree's full shade
 
 ``--save DIR`` writes each photo as PNG (lossless: exactly the pixels both methods saw, after
 the JPEG round trip), its truth and strata as JSON, and ``DIR/missed/`` crops (x4) of every
@@ -23,7 +24,8 @@ GCP file. Prints are grey (black 20 / white 95, quiet zone 2 cells: Find-GCP's f
 or white (20 / 235, quiet zone 1 cell). Per scene, cycled so that every combination occurs:
 sun burn none/mild/strong (``SUN_BURN``), blur normal (0.5 px) or blurred (1.2 px gaussian, or
 motion blur), and at random the tilt and, in 3 of 4 scenes, one shadow (a band or a
-half-plane whose edge is laid across markers; never two, a shadow in a shadow is no darker);
+half-plane whose edge is laid across markers; never two, a shadow in a shadow is no darker;
+straight, or with ``--ragged`` wandering as a tree's edge does: ``_ragged``);
 all get noise 2 and JPEG quality 90. Per marker: a quarter get a stone on their quiet zone
 reaching 0-0.2 cells into the black border (the field failure: the stone merges with the
 border and breaks the quad), 15 % a dark object 0.3-1 cell outside the quiet zone. Most scenes have look-alikes (dark squares
@@ -229,12 +231,30 @@ def _shadow(rng, cam: Camera, specs: Sequence[MarkerSpec], darkness: Tuple[float
                   width_px=width)
 
 
+def _ragged(seed: int, k: int) -> Tuple[Tuple[float, float, float], ...]:
+    """The waves a tree's shadow's edge wanders by in scene ``k`` (``Shadow.ragged``): three,
+    each about a third as long and half as high as the one before, the longest 1.5-3 times and
+    the highest 0.15-0.3 times a scale of 20-60 px (leaves and twigs at a survey's ground
+    sample distance), at random phases. Drawn apart from the scene's own draws, so a scene with
+    ragged shadows is otherwise the scene with straight ones."""
+    rng = np.random.default_rng([seed, k, RAGGED_STREAM])
+    scale = rng.uniform(20, 60)
+    height, length = scale * rng.uniform(0.15, 0.3), scale * rng.uniform(1.5, 3.0)
+    return tuple((height / 2 ** i, length / 2.7 ** i, float(rng.uniform(0, 2 * math.pi))) for i in range(3))
+
+
+#: the random stream of the ragged shadows' waves (:func:`_ragged`), apart from the scene's
+RAGGED_STREAM = 7
+
+
 def compose(k: int, seed: int, dictionary: str, size: Tuple[int, int], negative: Optional[bool] = None,
-            shade: Tuple[float, float] = SHADE_DARKNESS, sides: Sequence[Tuple[float, float]] = SIDE_BINS):
+            shade: Tuple[float, float] = SHADE_DARKNESS, sides: Sequence[Tuple[float, float]] = SIDE_BINS,
+            ragged: bool = False):
     """Everything of scene ``k``: camera, specs with their labels, stones, look-alikes, effects.
     Every :data:`NEGATIVE_EVERY`-th scene is a negative, or as ``negative`` says; ``shade``: the
     range of a shadow's darkness (:data:`SHADE_DARKNESS`); ``sides``: the bins of the markers'
-    sides in pixels (:data:`SIDE_BINS`)."""
+    sides in pixels (:data:`SIDE_BINS`); ``ragged``: the shadow's edges wander as a tree's do
+    (:func:`_ragged`) instead of running straight."""
     rng = np.random.default_rng([seed, k])
     w, h = size
     if negative is None:
@@ -305,6 +325,8 @@ def compose(k: int, seed: int, dictionary: str, size: Tuple[int, int], negative:
     shadows = []
     if rng.random() < 0.75:
         shadows.append(_shadow(rng, cam, specs, shade))
+        if ragged:
+            shadows[-1] = replace(shadows[-1], ragged=_ragged(seed, k))
     if not blurred:
         blur = dict(blur_sigma=0.5)
     elif rng.random() < 0.5:
@@ -322,12 +344,14 @@ def compose(k: int, seed: int, dictionary: str, size: Tuple[int, int], negative:
 def make_scene(args: tuple) -> Scene:
     """Render scene ``k`` (in a worker process) and return its gray array and truth; an
     ``extra`` scene is a negative whatever its index. ``args``: (k, seed, dictionary, size, save,
-    extra[, shade darkness range[, side bins]])."""
+    extra[, shade darkness range[, side bins[, ragged shadows]]])."""
     k, seed, dictionary, size, save, extra = args[:6]
     shade = args[6] if len(args) > 6 else SHADE_DARKNESS
     sides = args[7] if len(args) > 7 else SIDE_BINS
+    ragged = args[8] if len(args) > 8 else False
     cam, ground, specs, labels, stones, lookalikes, effects, cond = compose(k, seed, dictionary, size,
-                                                                          True if extra else None, shade, sides)
+                                                                          True if extra else None, shade, sides,
+                                                                          ragged)
     view = render_view(cam, specs, seed=seed * 1000 + k, ground=ground, effects=effects, occluders=stones,
                        lookalikes=lookalikes)
     light = np.ones((cam.height, cam.width), np.float32)
@@ -358,9 +382,9 @@ def _init_worker() -> None:
 
 def render_all(n: int, extra: int, seed: int, dictionary: str, size, save: Optional[str], jobs: int,
                shade: Tuple[float, float] = SHADE_DARKNESS, sides: Sequence[Tuple[float, float]] = SIDE_BINS,
-               ) -> List[Scene]:
+               ragged: bool = False) -> List[Scene]:
     """Scenes 0..n-1 of the mix, then ``extra`` negatives (indices n..n+extra-1)."""
-    tasks = [(k, seed, dictionary, size, save, k >= n, shade, tuple(sides)) for k in range(n + extra)]
+    tasks = [(k, seed, dictionary, size, save, k >= n, shade, tuple(sides), ragged) for k in range(n + extra)]
     if jobs <= 1:
         return [make_scene(t) for t in tasks]
     with multiprocessing.get_context("spawn").Pool(jobs, initializer=_init_worker) as pool:
@@ -661,6 +685,8 @@ def main(argv=None) -> int:
     ap.add_argument("--sides", default=",".join(f"{lo}-{hi}" for lo, hi in SIDE_BINS), metavar="LO-HI,...",
                     help="bins of the markers' sides in pixels, drawn evenly (default %%(default)s; "
                          "60-100,100-160,160-250: a low flight's or a handheld photo's prints)")
+    ap.add_argument("--ragged", action="store_true",
+                    help="shadows' edges wander as a tree's do (the same scenes otherwise)")
     ap.add_argument("--save", type=Path, help="write the scenes (PNG), their truth (JSON) and crops of misses here")
     ap.add_argument("--jobs", type=int, default=2, help="rendering processes (at most 2)")
     ap.add_argument("--repeats", type=int, default=None, help="timed runs per image and method (default 3, --quick 2)")
@@ -690,10 +716,11 @@ def main(argv=None) -> int:
     print(f"scenes: {n} photos {size[0]}x{size[1]}, seed {a.seed}, dictionary {dictionary}, survey ids "
           f"{min(SURVEY_IDS)}-{max(SURVEY_IDS)}, every {NEGATIVE_EVERY}th photo without markers, "
           f"and {extra} more without markers; shadows take {shade[0]:g}-{shade[1]:g} of the light; "
-          f"marker sides {', '.join(f'{lo:g}-{hi:g}' for lo, hi in sides)} px")
+          f"marker sides {', '.join(f'{lo:g}-{hi:g}' for lo, hi in sides)} px"
+          + ("; shadows' edges ragged" if a.ragged else ""))
     t0 = time.perf_counter()
     scenes = render_all(n, extra, a.seed, dictionary, size, str(a.save) if a.save else None, max(1, min(2, a.jobs)),
-                        shade, sides)
+                        shade, sides, a.ragged)
     t_render = time.perf_counter() - t0
 
     cv2.setNumThreads(1)

@@ -1,6 +1,7 @@
 """The strata benchmark's scene mix and scoring (bench/detect_strata.py): what its figures rest on."""
 
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +35,16 @@ def test_marker_sides_are_drawn_over_the_bins_asked_for():
     # the default bins leave the scenes as they were
     assert strata.compose(2, 1, "DICT_3X3_32", (1600, 1200))[2] == strata.compose(
         2, 1, "DICT_3X3_32", (1600, 1200), sides=strata.SIDE_BINS)[2]
+
+
+def test_ragged_shadows_leave_the_scenes_as_they_are_but_the_edges():
+    for k in (0, 1, 2, 4):  # scenes with a shadow
+        plain = strata.compose(k, 1, "DICT_3X3_32", (1600, 1200))
+        ragged = strata.compose(k, 1, "DICT_3X3_32", (1600, 1200), ragged=True)
+        assert plain[:6] == ragged[:6] and plain[7] == ragged[7]
+        assert [replace(s, ragged=()) for s in ragged[6].shadows] == list(plain[6].shadows)
+        assert all(s.ragged and all(3 <= a <= 18 for a, _, _ in s.ragged[:1]) for s in ragged[6].shadows)
+    assert any(strata.compose(k, 1, "DICT_3X3_32", (1600, 1200), ragged=True)[6].shadows for k in range(4))
 
 
 def truth(marker_id, centre, side=20.0, visible=True):

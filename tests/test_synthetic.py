@@ -244,6 +244,30 @@ def test_shadow_darkens_its_side_only():
     assert view.image[60:, 2].mean() == pytest.approx(plain.image[60:, 2].mean() * 0.5, abs=1)
 
 
+def _edge_rows(light: np.ndarray) -> np.ndarray:
+    """The row where each column's light first falls under halfway (a shadow below a line)."""
+    return np.argmax(light < 0.75, axis=0)
+
+
+def test_a_ragged_shadow_wanders_by_its_waves_and_a_straight_one_does_not():
+    straight = Shadow(100, 60, angle_deg=0, darkness=0.5, softness_px=1.0)
+    waves = ((6.0, 80.0, 0.0), (2.0, 30.0, 1.0))
+    ragged = Shadow(100, 60, angle_deg=0, darkness=0.5, softness_px=1.0, ragged=waves)
+    rows = _edge_rows(straight.factor((120, 200)))
+    assert np.all(rows == rows[0])
+    # angle 0: the shadow lies below row 60 + the waves' sum along the columns
+    cols = np.arange(200, dtype=np.float64) - 100
+    expected = 60 + sum(a * np.sin(cols * 2 * np.pi / wl + ph) for a, wl, ph in waves)
+    got = _edge_rows(ragged.factor((120, 200)))
+    assert np.abs(got - expected).max() <= 1.0
+    assert np.ptp(got) >= 12
+    # a band narrows and widens: its second edge wanders the other way
+    band = Shadow(100, 60, angle_deg=0, darkness=0.5, softness_px=1.0, width_px=30.0, ragged=waves[:1])
+    shaded = (band.factor((120, 200)) < 0.75).sum(axis=0)
+    width = 30 + 2 * 6.0 * np.sin(cols * 2 * np.pi / 80.0)
+    assert np.abs(shaded - width).max() <= 1.5
+
+
 # ---- the flight -------------------------------------------------------------------------------
 
 def test_make_flight_writes_photos_coordinates_and_truth(tmp_path):

@@ -35,6 +35,16 @@ class Shadow:
     darkness: float = 0.5
     softness_px: float = 3.0
     width_px: Optional[float] = None
+    #: a tree's shadow, whose edge is not straight: the edge wanders across its line by these
+    #: waves along it, each (amplitude px, wavelength px, phase radians); a band's second edge
+    #: wanders by the same waves half a turn out of phase, so the band narrows and widens
+    ragged: Tuple[Tuple[float, float, float], ...] = ()
+
+    def _wander(self, along: np.ndarray, turn: float = 0.0) -> np.ndarray:
+        out = np.zeros_like(along)
+        for amplitude, wavelength, phase in self.ragged:
+            out += amplitude * np.sin(along * (2.0 * math.pi / wavelength) + phase + turn)
+        return out
 
     def factor(self, shape: Tuple[int, int]) -> np.ndarray:
         """Per-pixel light factor (1 = unshadowed)."""
@@ -43,8 +53,15 @@ class Shadow:
         rows, cols = np.mgrid[0:h, 0:w].astype(np.float32)
         # Signed distance from the line; positive side is in shadow for a half-plane.
         d = (rows - self.row) * math.cos(a) - (cols - self.col) * math.sin(a)
+        along = (cols - self.col) * math.cos(a) + (rows - self.row) * math.sin(a) if self.ragged else None
         if self.width_px is not None:
-            d = self.width_px / 2.0 - np.abs(d)
+            if along is None:
+                d = self.width_px / 2.0 - np.abs(d)
+            else:
+                d = np.minimum(self.width_px / 2.0 + self._wander(along) - d,
+                               d + self.width_px / 2.0 - self._wander(along, math.pi))
+        elif along is not None:
+            d = d - self._wander(along)
         soft = max(self.softness_px, 1e-3)
         inside = np.clip(d / soft + 0.5, 0.0, 1.0)
         return 1.0 - self.darkness * inside
