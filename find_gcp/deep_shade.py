@@ -159,7 +159,12 @@ EDGE_LINE_PX = 101
 #: ... unless the run is not straight there: where the spread of its cells across their axis is
 #: more than this share of their spread along it (a band of shade is a few cells across its
 #: axis and a tile's reach along it, a half-plane's edge 30 cells across, a tree's ragged
-#: shade's about as wide as long), the light is measured by a square closing of EDGE_SQUARE_PX
+#: shade's about as wide as long), the light is measured by a square closing of EDGE_SQUARE_PX.
+#: A tree's edge that wanders by a few pixels to a few tens along a straight course passes as
+#: straight, and the straight line then leaves it: on the full-shade bench with ragged edges
+#: (``bench/detect_strata.py --ragged``, waves 30-180 px long and 3-18 px high, seed 1) prints
+#: of 16 px and more across such an edge are read 31 times in 131, against 107 in 129 straight;
+#: 85 of the 100 missed lay in a tile, one of them in a tile measured with the square
 EDGE_STRAIGHT = 0.35
 EDGE_SQUARE_PX = 37
 #: in a tile, the light of pixels under EDGE_GAIN_RATIO of the sunlit level is brought up to it,
