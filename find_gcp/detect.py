@@ -590,9 +590,9 @@ def frame_light(values: np.ndarray, n: int, border_bits: int = 1,
     shade scales both. A frame whose best step raised the black level from 49 to 106 and cut
     the contrast from 186 to 142 (a 21 px print of another dictionary, whose light cells next to
     its border the frame took in) read as survey id 7 in that light (full-shade bench seed 1,
-    OpenCV 4.8). The best one explains the frame when it leaves at most :data:`SHADOW_FRAME_RESIDUAL` of the frame's
-    misfit without a step, and the two levels it gives are more than 2 grey levels apart in
-    every cell.
+    OpenCV 4.8). The best one explains the frame when it leaves at most
+    :data:`SHADOW_FRAME_RESIDUAL` of the frame's misfit without a step, and the two levels it
+    gives are more than 2 grey levels apart in every cell.
 
     Returns (black level, half the white level's distance from it), both per cell, shaped as
     ``values``, and whether the edge explains the frame (one flag per print).

@@ -30,8 +30,9 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
    with the shade's light brought up to the sun's (``find_gcp.deep_shade.shade_edges``: a print
    across the edge has cells in both lights); a read in either must read as the same id in the
    light its frame shows in the photo (:func:`reads_in_shadow`), at its measured corners and at
-   the quad it was read at, and their quads that read as no id are read so last (step 6). A read of any step of 16 px or more that lies in such a tile
-   and does not hold up in the photo is measured in the tile's light (:func:`measured_in_tile`):
+   the quad it was read at, and their quads that read as no id are read so last (step 6). A
+   read of any step of 16 px or more that lies in such a tile and does not hold up in the photo
+   is measured in the tile's light (:func:`measured_in_tile`):
    across a band or an edge of full shade ECC runs off in the photo from every start;
 2. dark blobs that hold light holes (a marker's white cells) are found in one more threshold
    of the photo (:func:`marker_blobs`), whatever their outline; their outlines' long straight
