@@ -32,8 +32,8 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
    light its frame shows in the photo (:func:`reads_in_shadow`), at its measured corners and at
    the quad it was read at, and their quads that read as no id are read so last (step 6). A
    read of any step of 16 px or more that lies in such a tile and does not hold up in the photo
-   is measured in the tile's light (:func:`measured_in_tile`):
-   across a band or an edge of full shade ECC runs off in the photo from every start;
+   is measured in the tile's light (:func:`measured_in_tile`): across a band or an edge of
+   full shade ECC runs off in the photo from every start;
 2. dark blobs that hold light holes (a marker's white cells) are found in one more threshold
    of the photo (:func:`marker_blobs`), whatever their outline; their outlines' long straight
    runs give candidate quads (:func:`outline_quads`), which are read the same way. Large prints
