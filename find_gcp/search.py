@@ -18,8 +18,9 @@ any other id's does. So the paper outlines of prints that no marker explains are
 4. when nothing is kept, the search runs once more with the templates blurred as a blurred photo
    shows a print (:data:`BLURRED_PX` instead of ``PHOTO_BLUR_PX``), whose cells misfit the sharper
    template past their bar, and with a tighter ratio (:data:`BLURRED_RATIO_SHARE`); only where
-   the square is not small (:data:`BLURRED_MIN_SIDE_PX`), in any dictionary (the 3x3 set's
-   included, see :data:`BLURRED_PX`). :func:`search_blurred` runs it alone, at the black squares
+   the searched ids are :data:`BLURRED_MIN_DISTANCE` cells apart or more (DICT_4X4_100 and other
+   sets that correct a cell, not the 3x3 set) and the square is not small
+   (:data:`BLURRED_MIN_SIDE_PX`). :func:`search_blurred` runs it alone, at the black squares
    OpenCV outlined and no threshold read, and at the likeliest of a blob's unread quads
    (:func:`likeliest_square`; :mod:`find_gcp.second_look`).
 
@@ -66,17 +67,14 @@ SEARCH_MAX_IDS = 100
 #: the template blur (px) of a second search, for photos blurrier than most: a blurred print's
 #: cells fit the sharper template (``PHOTO_BLUR_PX``) too poorly to clear their bar. On the strata
 #: bench's DICT_4X4_100 seed 2, its 48 photos blurred by a 1.2 px gaussian: 12-16 px markers
-#: found 30 -> 67 of 115, false reads 2 = 2 (at 1.0: 57; at 1.4: 72, and false reads 4). At
-#: first it ran only in dictionaries whose ids are 3 cells apart: with more freedom to fit, a
-#: look-alike in the 3x3 set, where a quarter of all patterns are some id, fitted one (seeds 2-5:
-#: 60 more markers, 4 more false reads). With the bars and checks added since (those below, the
-#: sharp photos left out, ``Detector.photo_is_sharp``, the reads' own blur) it read no
-#: look-alike there: 3x3, OpenCV 5.1, the strata bench's seeds 1-5 (800 photos, and 160 more
-#: without markers) 17 / 17 / 10 / 12 / 18 more markers, all in blurred photos and under 16 px,
-#: none lost, false reads unchanged (none new with a survey id); full shade, seeds 1-2: 14 / 13
-#: more; ragged full shade, seed 1: 14; OpenCV 4.8, seeds 1-3: 18 / 14 / 9, false reads unchanged
+#: found 30 -> 67 of 115, false reads 2 = 2 (at 1.0: 57; at 1.4: 72, and false reads 4)...
 BLURRED_PX = 1.2
-#: ...not on squares with sides under this (px): at two pixels to a 4x4 cell, blurred, a
+#: ...only in dictionaries whose searched ids differ in at least this many cells, in any turn
+#: (``dictionaries.min_distance``): with more freedom to fit, a look-alike in the 3x3 set, where a
+#: quarter of all patterns are some id, fits one (seeds 2-5: 60 more markers, 4 more false reads),
+#: in DICT_4X4_100 it seldom does...
+BLURRED_MIN_DISTANCE = 3
+#: ...and not on squares with sides under this (px): at two pixels to a 4x4 cell, blurred, a
 #: true marker of another id fits it (false reads 2 -> 5 on those photos without this). The
 #: blurrier templates look more alike, so the best must beat the runner-up by more: by
 #: ``templateSearchRatio`` x :data:`BLURRED_RATIO_SHARE` (0.5 at the drone preset's 0.6). On seeds
@@ -232,7 +230,8 @@ def search_square(gray: np.ndarray, square: np.ndarray, detector: "Detector",
 def search_blurred(gray: np.ndarray, square: np.ndarray, detector: "Detector",
                    image: str = "") -> Optional[MarkerDetection]:
     """The blurrier search alone (step 4 of the module text) at a black ``square`` (4 corners,
-    any order round), or None; it runs on squares of :data:`BLURRED_MIN_SIDE_PX` and more."""
+    any order round), or None; it runs only in dictionaries whose ids are
+    :data:`BLURRED_MIN_DISTANCE` cells apart, on squares of :data:`BLURRED_MIN_SIDE_PX` and more."""
     square = clockwise(np.asarray(square, dtype=np.float64).reshape(4, 2))
     if not (mean_side(square) >= BLURRED_MIN_SIDE_PX and blurred_search_runs(detector)):
         return None
@@ -258,10 +257,11 @@ def likeliest_square(gray: np.ndarray, squares: Sequence[np.ndarray], detector: 
 
 
 def blurred_search_runs(detector: "Detector") -> bool:
-    """Whether :func:`search_blurred` searches anything with ``detector``'s set-up: a search ratio
-    and a runner-up to beat."""
-    return bool(detector.config.template_search_ratio
-                and len(hypotheses(detector.config.dictionary, detector.border_bits)) >= 2)
+    """Whether :func:`search_blurred` searches anything with ``detector``'s set-up: a search ratio,
+    a runner-up to beat, and ids :data:`BLURRED_MIN_DISTANCE` cells apart."""
+    dictionary = detector.config.dictionary
+    return bool(detector.config.template_search_ratio and len(hypotheses(dictionary, detector.border_bits)) >= 2
+                and dictionaries.min_distance(dictionary, SEARCH_MAX_IDS) >= BLURRED_MIN_DISTANCE)
 
 
 def _search(gray: np.ndarray, square: np.ndarray, detector: "Detector", image: str,

@@ -57,7 +57,7 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
    ring reads light;
 5. a paper outline that still holds no marker is searched with every id's template
    (:func:`find_gcp.search.search_outline`): a burnt, blurred print whose cells no threshold
-   reads. So are the small squares OpenCV outlined and nothing read
+   reads. Where ids are 3 cells apart, so are the small squares OpenCV outlined and nothing read
    (:data:`SQUARE_SEARCH_MAX_PX`), with the blurrier templates alone
    (:func:`find_gcp.search.search_blurred`): a blurred grey print on bright soil shows no paper.
    So is the likeliest small square of a blob of step 2 none of whose quads reads
@@ -111,8 +111,8 @@ BORDER_LIGHT = 1
 #: a second-look read must align with at most this residual (fraction of its contrast)
 MAX_FIT_RESIDUAL = 0.15
 #: quads OpenCV rejected that no threshold reads get the blurrier template search when their
-#: sides are under this (px; find_gcp.search.search_blurred, which runs on squares of 12 px and
-#: more). A blurred 12-16 px 4x4 print has cells of
+#: sides are under this (px; find_gcp.search.search_blurred, which runs only where ids are 3
+#: cells apart and on squares of 12 px and more). A blurred 12-16 px 4x4 print has cells of
 #: 2-2.7 px that no threshold separates, and a grey one on bright soil has no paper outline to
 #: search: of the 79 such prints seed 1 of the strata bench (DICT_4X4_100) missed, the search
 #: found 51 at their true squares, and 29 of those had no paper outline. Searched only inside

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from find_gcp.api import detect_markers
-from find_gcp import detect, search
+from find_gcp import detect
 from find_gcp.detect import (Detector, build_config, cell_levels, decode_margin, margin_in_shadow, quad_centre,
                              resolve_duplicates)
 from find_gcp.dictionaries import marker_cells
@@ -125,9 +125,6 @@ def test_large_prints_out_of_focus_are_read_and_placed_in_their_blur(dictionary,
     for retry in (fitted, usual):
         monkeypatch.setattr(detect, "BLUR_RETRY_STEP", retry)
         monkeypatch.setattr(detect, "BLUR_PLACE_STEP", place if retry == fitted else usual)
-        # without the blur fitted, the blurrier template search (1.2 px) is off too: alone it
-        # reads 6 of the 8 3x3 prints blurred by 3.5 px (4x4: 3), 0.27 px RMS off (4x4: 0.24)
-        monkeypatch.setattr(search, "BLURRED_MIN_SIDE_PX", 12.0 if retry == fitted else float("inf"))
         for blur_sigma, view in views.items():
             truth = {m.marker_id: m for m in view.visible_markers()}
             assert len(truth) >= 6

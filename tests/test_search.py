@@ -1,7 +1,5 @@
 """The template search (find_gcp.search): burnt prints no threshold decodes, found by their template."""
 
-import math
-
 import numpy as np
 import pytest
 
@@ -122,8 +120,8 @@ def _added_by(scenes, monkeypatch, module, name, off, what):
 
 
 def test_blurred_4x4_prints_are_found_by_the_blurrier_second_search(blurred_4x4, monkeypatch):
-    # no square is large enough for the blurrier search: one search
-    added = _added_by(blurred_4x4, monkeypatch, search, "BLURRED_MIN_SIDE_PX", math.inf, "the blurrier search")
+    # no dictionary qualifies for the blurrier search: one search
+    added = _added_by(blurred_4x4, monkeypatch, search, "BLURRED_MIN_DISTANCE", 99, "the blurrier search")
     assert added >= 5, added  # 9 of the 72 markers when this was written
 
 
@@ -163,17 +161,17 @@ def test_the_likeliest_square_is_the_one_an_id_fits_best(blurred_4x4):
     assert search.likeliest_square(gray, [], drone) is None
 
 
-def test_the_blurrier_search_runs_in_every_dictionary_on_squares_not_small(monkeypatch):
+def test_the_blurrier_search_runs_only_where_ids_are_cells_apart_and_squares_not_small(monkeypatch):
     blurs = []
     real = search._search
     monkeypatch.setattr(search, "_search", lambda *a, **kw: blurs.append(a[4]) or real(*a, **kw))
     gray = np.full((200, 200), 128, np.uint8)
     gray[60:140, 60:140] = 40  # a dark square on its paper: no id fits it
     outline = np.array([[50, 50], [150, 50], [150, 150], [50, 150]], float)
-    for dictionary in ("DICT_3X3_32", "DICT_4X4_100"):  # ids 1 and 3 cells apart: both searched twice
+    for dictionary, searches in (("DICT_3X3_32", 1), ("DICT_4X4_100", 2)):  # ids 1 and 3 cells apart
         blurs.clear()
         assert search.search_outline(gray, outline, Detector(build_config(dictionary=dictionary))) is None
-        assert blurs == [search.PHOTO_BLUR_PX, search.BLURRED_PX], (dictionary, blurs)
+        assert len(blurs) == searches, (dictionary, blurs)
     blurs.clear()
     small = 75 + (outline - 100) * 0.15  # a 15 px outline: a 4x4 square of 11 px
     search.search_outline(gray, small, Detector(build_config(dictionary="DICT_4X4_100")))
