@@ -72,14 +72,13 @@ BLURRED_PX = 1.2
 #: ...only in dictionaries whose searched ids differ in at least this many cells, in any turn
 #: (``dictionaries.min_distance``): with more freedom to fit, a look-alike in the 3x3 set, where a
 #: quarter of all patterns are some id, fits one (seeds 2-5: 60 more markers, 4 more false reads),
-#: in DICT_4X4_100 it seldom does. Measured again with the bars of cache version 39 (OpenCV
-#: 5.1): 17 / 17 / 10 / 12 / 18 more markers on seeds 1-5, all blurred and under 16 px, none lost, and no new false
-#: read there nor on 160 extra photos without markers; but on seed 1's 40 extra ones a blurred
-#: 15 px print of another dictionary read as survey id 7 (worst cell 0.116, runner-up 0.235: 0.49
-#: of it, at a bar of 0.5), which puts the bench's false reads per 100 MP over the target (0.87
-#: -> 1.74). The 35 true reads of seeds 1-2 spread evenly over ratios of 0.11-0.50: a ratio
-#: tight enough to drop that read drops a share of them, on the evidence of one read. Left as it
-#: was...
+#: in DICT_4X4_100 it seldom does. Measured again with the bars of cache version 39 (OpenCV 5.1):
+#: 17 / 17 / 10 / 12 / 18 more markers on seeds 1-5, all blurred and under 16 px, none lost, and no
+#: new false read there nor on 160 extra photos without markers; but on seed 1's 40 extra ones a
+#: blurred 15 px print of another dictionary read as survey id 7 (worst cell 0.116, runner-up 0.235:
+#: 0.49 of it, at a bar of 0.5), which puts the bench's false reads per 100 MP over the target (0.87
+#: -> 1.74). The 35 true reads of seeds 1-2 spread evenly over ratios of 0.11-0.50: a ratio tight
+#: enough to drop that read drops a share of them, on the evidence of one read. Left as it was...
 BLURRED_MIN_DISTANCE = 3
 #: ...and not on squares with sides under this (px): at two pixels to a 4x4 cell, blurred, a
 #: true marker of another id fits it (false reads 2 -> 5 on those photos without this). The
