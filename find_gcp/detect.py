@@ -30,8 +30,9 @@ import numpy as np
 
 from . import dictionaries
 from .errors import ConfigError
+from .light_model import band_is_light, coarse_bands, shadow_steps
 from .opencv_cells import Doubtful, has_strict_reading, split_doubtful
-from .refine import LARGE_SHADOW_SIDE_PX, Alignment, align_marker, band_is_light, coarse_bands, fitted_blur, shadow_steps
+from .refine import LARGE_SHADOW_SIDE_PX, Alignment, align_marker, fitted_blur
 from .template import PHOTO_BLUR_PX
 from .types import ImageResult, MarkerDetection, Problem
 
@@ -582,11 +583,11 @@ def frame_light(values: np.ndarray, n: int, border_bits: int = 1,
     measured where the colours do not depend on the id: the frame, that is the black border
     cells and the ring of cells just outside them (quiet zone, white), ``values`` as
     :func:`frame_values` samples them (one row per print). Each of the alignment's shadow steps
-    (``refine.shadow_steps``) is fitted to the frame as a black and a white level in the light
+    (``light_model.shadow_steps``) is fitted to the frame as a black and a white level in the light
     and in the shade, and on the prints flagged ``large`` (sides of ``refine.LARGE_SHADOW_SIDE_PX``
-    and more, as the bands are judged there) each band of shade too (``refine.COARSE_BANDS``: a
+    and more, as the bands are judged there) each band of shade too (``light_model.COARSE_BANDS``: a
     pole's shadow narrower than the print, whose two edges no one step explains). Only steps
-    and bands that move the black level and the contrast alike count (``refine.band_is_light``):
+    and bands that move the black level and the contrast alike count (``light_model.band_is_light``):
     shade scales both. A frame whose best step raised the black level from 49 to 106 and cut
     the contrast from 186 to 142 (a 21 px print of another dictionary, whose light cells next to
     its border the frame took in) read as survey id 7 in that light (full-shade bench seed 1,

@@ -73,6 +73,9 @@ from typing import Optional, Sequence, Tuple, Union
 import cv2
 import numpy as np
 
+from .light_model import (COARSE_BANDS, COARSE_STEPS, Band, Step, band_images, band_is_light, bands_near,
+                          coarse_bands, light_basis, light_coordinates, shade_at, shadow_steps, step_fits,
+                          step_images, step_moved, steps_finer, steps_near, template_design)
 from .template import (MAX_PX_PER_CELL, MIN_PX_PER_CELL, PHOTO_BLUR_PX, QUIET_CELLS, blur_key,
                        crop_around, in_template_frame, sharp_template, square_in_template, template_masks)
 
@@ -115,7 +118,7 @@ class Alignment:
 def _template(cells_key: bytes, n: int, p: int, blur_key: int,
               border: int) -> Tuple[np.ndarray, np.ndarray, np.ndarray, Tuple[np.ndarray, np.ndarray]]:
     """(template 0..1 float32, quiet-zone strip mask uint8, data-cell index per pixel (-1 outside
-    the data cells), its :func:`_design`) for one cell pattern, ``p`` px per cell, blur (sigma in
+    the data cells), its :func:`template_design`) for one cell pattern, ``p`` px per cell, blur (sigma in
     template px x 100) and border width in cells. The sharp template and the masks are cached
     apart: the blur key varies with every marker's size, they do not.
     """
@@ -125,36 +128,7 @@ def _template(cells_key: bytes, n: int, p: int, blur_key: int,
         template = cv2.GaussianBlur(template, (0, 0), sigma)
     strip, data = template_masks(n, p, border)
     template = np.ascontiguousarray(template, dtype=np.float32)
-    return template, strip, data, _design(template)
-
-
-def _light_coordinates(cols: np.ndarray, rows: np.ndarray, h: int, w: int) -> Tuple[np.ndarray, np.ndarray]:
-    """The light model's x and y at template pixels (``cols``, ``rows``) of an ``h`` x ``w``
-    template: -1/2 .. 1/2 across it, 0 at its centre."""
-    return (cols - (w - 1) / 2) / w, (rows - (h - 1) / 2) / h
-
-
-@lru_cache(maxsize=64)
-def _light_basis(h: int, w: int) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Light that falls off linearly across the print (a shadow's soft edge, vignetting): the
-    factors 1, x and y over the template, x and y from -1/2 to 1/2 (read-only, cached)."""
-    rows, cols = np.mgrid[0:h, 0:w]
-    basis = (np.ones((h, w)),) + _light_coordinates(cols, rows, h, w)
-    for b in basis:
-        b.setflags(write=False)
-    return basis
-
-
-def _design(template: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-    """The regressors of :func:`_photometric` over every template pixel, (h * w, 7) float64, and
-    their normal matrix (7, 7): the light factors, the template times each, the template squared."""
-    light = [f.ravel() for f in _light_basis(*template.shape)]
-    t = template.ravel().astype(np.float64)
-    basis = np.stack(light + [t * f for f in light] + [t * t], axis=-1)
-    gram = basis.T @ basis
-    for a in (basis, gram):
-        a.setflags(write=False)
-    return basis, gram
+    return template, strip, data, template_design(template)
 
 
 #: a fit is measured only where at least this share of the template's pixels lands in the photo
@@ -165,10 +139,10 @@ def _photometric(crop: np.ndarray, template: np.ndarray, W: np.ndarray, keep: Op
                  data: Optional[np.ndarray] = None, design: Optional[Tuple[np.ndarray, np.ndarray]] = None):
     """Regress the photo (warped into template frame) on the template under a light model:
     ``photo = sum(a_i L_i) + template * sum(b_i L_i) + c * template**2`` for the light factors
-    ``L_i`` of :func:`_light_basis`, so black level and contrast may vary across the print, and
+    ``L_i`` of :func:`light_basis`, so black level and contrast may vary across the print, and
     the tone curve may bend: sun burn saturates a print's whites and bleeds them into the black
     cells, so the blurred edges of the photo are not a straight function of the template's.
-    ``design`` is the template's :func:`_design` when it is at hand (cached with the template).
+    ``design`` is the template's :func:`template_design` when it is at hand (cached with the template).
 
     Returns (contrast at the centre, residual fraction, per-template-pixel residual in local
     contrast units, valid mask, worst data cell's residual fraction) or None when too few
@@ -182,7 +156,7 @@ def _photometric(crop: np.ndarray, template: np.ndarray, W: np.ndarray, keep: Op
     n_used = int(use.sum())
     if n_used < MIN_TEMPLATE_IN_PHOTO * template.size:
         return None
-    basis, gram = design if design is not None else _design(template)
+    basis, gram = design if design is not None else template_design(template)
     y = warped.reshape(-1).astype(np.float64)
     if n_used == template.size:  # the usual case: the normal matrix is the template's own
         rhs = basis.T @ y
@@ -192,7 +166,7 @@ def _photometric(crop: np.ndarray, template: np.ndarray, W: np.ndarray, keep: Op
         gram, rhs = A.T @ A, A.T @ y[flat]
     # normal equations: a small system, and no threaded LAPACK call to contend with worker processes
     coef = np.linalg.solve(gram + 1e-9 * np.eye(gram.shape[0]), rhs)
-    light = _light_basis(h, w)
+    light = light_basis(h, w)
     k = len(light)
     # white minus black where the template is 1: the linear term plus the tone term
     local_contrast = sum(c * f for c, f in zip(coef[k:2 * k], light)) + coef[-1]
@@ -217,65 +191,6 @@ def _worst_cell(resid: np.ndarray, use: np.ndarray, data: Optional[np.ndarray]) 
     return float(np.sqrt((sums[full] / counts[full]).max())) if full.any() else math.nan
 
 
-#: a shadow's straight soft edge across the template: (direction in degrees, offset of the edge
-#: from the template's centre as a fraction of its width, width of the soft edge in cells)
-Step = Tuple[float, float, float]
-#: the steps every misfit is measured with: 8 directions, 7 offsets, a cell soft
-COARSE_STEPS: Tuple[Step, ...] = tuple((float(a), float(o), 1.0) for a in np.arange(0, 180, 22.5)
-                                       for o in np.linspace(-0.36, 0.36, 7))
-#: before a print is aligned again in a shadow, the edge is refined around the coarse step that
-#: fits the whole print best: by these turns (degrees) and shifts (of the template's width), at
-#: these softnesses (cells). A real edge is 0.2-4 cells soft, and one coarse offset apart is most
-#: of a cell: a misplaced or too soft edge in the template pulled the alignment as the plain
-#: template does (see REALIGN_ROUNDS for the figures)
-STEP_TURNS_DEG = (-6.0, 0.0, 6.0)
-STEP_SHIFTS = (-0.04, 0.0, 0.04)
-STEP_SOFTNESS_CELLS = (0.25, 0.5, 1.0, 2.0)
-
-
-def _step_images(h: int, w: int, n_cells: float, steps: Sequence[Step]) -> np.ndarray:
-    """The light steps (0 lit .. 1 shaded) over a template of ``n_cells`` across: (len(steps), h * w)."""
-    _, gx, gy = _light_basis(h, w)
-    angle, offset, soft = (np.array(v, dtype=np.float64)[:, None] for v in zip(*steps))
-    turns, which = np.unique(np.radians(angle[:, 0]), return_inverse=True)  # few directions, many steps
-    out = (np.outer(np.cos(turns), gx.ravel()) + np.outer(np.sin(turns), gy.ravel()))[which.ravel()]
-    return _ramp(out, offset, soft, n_cells)
-
-
-def _ramp(across: np.ndarray, offset: Union[float, np.ndarray], soft: Union[float, np.ndarray],
-          n_cells: float) -> np.ndarray:
-    """A step's light (0 lit .. 1 shaded) at distances ``across`` its direction (light-model
-    units, as :func:`_light_coordinates`), for edges at ``offset`` ``soft`` cells wide over a
-    template ``n_cells`` across; works in ``across`` itself."""
-    across -= offset
-    across *= n_cells / soft
-    across += 0.5
-    return np.clip(across, 0.0, 1.0, out=across)
-
-
-@lru_cache(maxsize=64)
-def shadow_steps(h: int, w: int, n_cells: float) -> np.ndarray:
-    """Soft straight light steps across the template (a pole's or a person's shadow edge), about
-    a cell wide, at 8 directions and 7 offsets (:data:`COARSE_STEPS`): (56, h * w)."""
-    return _step_images(h, w, n_cells, COARSE_STEPS)
-
-
-#: a band of shade (a pole's or a person's shadow) across the template: (direction in degrees,
-#: offset of its middle from the template's centre and its width, both fractions of the
-#: template's width, softness of its two edges in cells)
-Band = Tuple[float, float, float, float]
-#: the bands a large print still over its bar after one edge is judged in, and a frame is
-#: fitted with (``detect.frame_light``): every 7.5 degrees, middles 0.05 apart, widths of about
-#: 0.8 to 3.3 cells of a 3x3 print's template, a cell soft. A narrow band is fitted only by a
-#: band within a few degrees of its direction: 9 degrees off, a 58 px print's worst cell 0.32
-#: in the best band against 0.10
-COARSE_BANDS: Tuple[Band, ...] = tuple((float(a), float(o), 1.0, float(wd)) for a in np.arange(0, 180, 7.5)
-                                       for o in np.linspace(-0.45, 0.45, 19) for wd in (0.12, 0.18, 0.25, 0.35, 0.5))
-#: the band that fits the whole print best is refined by these turns (degrees), shifts and
-#: changes of width (of the template's width), at the softnesses of STEP_SOFTNESS_CELLS
-BAND_TURNS_DEG = (-2.5, 0.0, 2.5)
-BAND_SHIFTS = (-0.025, 0.0, 0.025)
-BAND_WIDTH_SHIFTS = (-0.03, 0.0, 0.03)
 #: a print judged in a band must bring its worst cell under this share of its bar, or it keeps
 #: its misfits: the band is picked among thousands to fit, so it explains some of any misfit.
 #: On the strata bench (3x3 seeds 1-5, OpenCV 5.1) the 9 true markers it brought under their
@@ -283,72 +198,6 @@ BAND_WIDTH_SHIFTS = (-0.03, 0.0, 0.03)
 BAND_CLEARANCE = 0.8
 #: alignments of a print judged in a band, with the band taken out of the photo
 BAND_ROUNDS = 2
-
-
-#: a band's fit is a shade only when it moves the black level and the contrast the same way:
-#: shade scales both (glare on a burnt print darkens the blacks next to the white cells less
-#: than elsewhere and leaves a stripe of darker black with more contrast, which a band would
-#: otherwise explain); a black level moved by less than this many grey levels is noise
-BAND_BLACK_NOISE = 2.0
-
-
-def band_is_light(black_shift: np.ndarray, contrast_shift: np.ndarray) -> np.ndarray:
-    """True where a band's fitted change of the black level and of the contrast inside it could
-    be light: the same sign, or a black level moved by at most :data:`BAND_BLACK_NOISE`."""
-    return (black_shift * contrast_shift >= 0) | (np.abs(black_shift) <= BAND_BLACK_NOISE)
-
-
-def band_images(h: int, w: int, n_cells: float, bands: Sequence[Band]) -> np.ndarray:
-    """The light of bands of shade (0 lit .. 1 shaded) over a template of ``n_cells`` across:
-    (len(bands), h * w), the step into the band minus the step out of it."""
-    steps_in = _step_images(h, w, n_cells, [(a, middle - width / 2, soft) for a, middle, soft, width in bands])
-    steps_out = _step_images(h, w, n_cells, [(a, middle + width / 2, soft) for a, middle, soft, width in bands])
-    return steps_in - steps_out
-
-
-@lru_cache(maxsize=8)
-def coarse_bands(h: int, w: int, n_cells: float) -> np.ndarray:
-    """:func:`band_images` of :data:`COARSE_BANDS` (read-only, cached: they are fitted on the
-    templates at :data:`~find_gcp.template.MIN_PX_PER_CELL`, one size per dictionary, and on
-    frames)."""
-    out = band_images(h, w, n_cells, COARSE_BANDS)
-    out.setflags(write=False)
-    return out
-
-
-def _bands_near(band: Band) -> Tuple[Band, ...]:
-    angle, middle, _, width = band
-    return tuple((angle + da, middle + do, soft, max(width + dw, 0.05)) for da in BAND_TURNS_DEG
-                 for do in BAND_SHIFTS for soft in STEP_SOFTNESS_CELLS for dw in BAND_WIDTH_SHIFTS)
-
-
-def _steps_near(step: Step) -> Tuple[Step, ...]:
-    angle, offset, _ = step
-    return tuple((angle + da, offset + do, soft) for da in STEP_TURNS_DEG for do in STEP_SHIFTS
-                 for soft in STEP_SOFTNESS_CELLS)
-
-
-def _step_fits(F: np.ndarray, t: np.ndarray, steps: np.ndarray, y: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-    """(coefficients (S, 8), right-hand sides (S, 8)) of the least-squares fits of the photo ``y``
-    on [light (3), template x light (3), step, template x step] for every step at once: the
-    light factors and the template x light factors ``F`` (6, N), the template ``t`` (N,) and the
-    steps (S, N), on the N pixels used. Normal equations, one 8x8 system per step: the 6x6 block
-    without the step is shared, the rest come of one product of the steps with the other columns
-    and one of their squares (the thousands of bands are fitted in two passes over them)."""
-    S = steps.shape[0]
-    X = np.empty((F.shape[1], 14))
-    X[:, :6], X[:, 6:12], X[:, 12], X[:, 13] = F.T, (F * t).T, y, t * y
-    G = steps @ X  # (S, 14): step x [F, template x F, photo, template x photo]
-    s2 = np.square(steps) @ np.stack([np.ones_like(t), t, t * t], axis=1)  # (S, 3)
-    M = np.empty((S, 8, 8))
-    M[:, :6, :6] = F @ F.T
-    M[:, 6, :6], M[:, 7, :6] = G[:, :6], G[:, 6:12]
-    M[:, :6, 6:] = M[:, 6:, :6].transpose(0, 2, 1)
-    M[:, 6, 6], M[:, 6, 7], M[:, 7, 6], M[:, 7, 7] = s2[:, 0], s2[:, 1], s2[:, 1], s2[:, 2]
-    M[:, range(8), range(8)] += 1e-9
-    rhs = np.empty((S, 8))
-    rhs[:, :6], rhs[:, 6:] = F @ y, G[:, 12:]
-    return np.linalg.solve(M, rhs[..., None])[..., 0], rhs
 
 
 def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndarray, keep: Optional[np.ndarray],
@@ -363,7 +212,7 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
     fits best (the smallest sum of squared misfits in grey levels, least squares' own, which is
     also what picks the fourth item; the worst cell is then not measured: NaN); all steps are
     fitted at once (normal equations, one 8x8 system per step). ``design``: the template's
-    :func:`_design`, when cached (its light and template x light columns are the model's without
+    :func:`template_design`, when cached (its light and template x light columns are the model's without
     the step). The coefficients are those of [light (3), template x light (3), step, template x
     step], as :func:`_unshaded` takes them."""
     h, w = template.shape
@@ -376,7 +225,7 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
     if use.sum() < MIN_TEMPLATE_IN_PHOTO * template.size or not (labels >= 0).any():
         return math.inf, math.inf, None, None, None
     y = warped.ravel()[use].astype(np.float64)
-    basis = (design if design is not None else _design(template))[0]
+    basis = (design if design is not None else template_design(template))[0]
     tt, light = basis[:, 3], basis[:, :3].T  # the template (1 x it) and the light factors (3, h * w)
     n_cells = n + 2 * QUIET_CELLS
     if family is COARSE_STEPS:
@@ -386,13 +235,13 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
     elif len(family[0]) == 4:
         all_steps = band_images(h, w, n_cells, family)
     else:
-        all_steps = _step_images(h, w, n_cells, family)
+        all_steps = step_images(h, w, n_cells, family)
     if use.all():  # the usual case: no copies
         F, t, steps = basis[:, :6].T, tt, all_steps  # (6, N), (N,), (S, N)
     else:
         F, t, steps = basis[use, :6].T, tt[use], all_steps[:, use]  # on the pixels used
     base = F[:3]
-    coef, rhs = _step_fits(F, t, steps, y)
+    coef, rhs = step_fits(F, t, steps, y)
 
     def residual(k, at):  # (steps k, pixels at) in units of the local contrast
         sk = steps[k][:, at]
@@ -548,7 +397,7 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
                                                                       opened=start)
                         if misfit_bar is not None and data_fraction > misfit_bar and edge is not None and refine_edge:
                             fine_cell, fine_fraction = _shadow_explained(crop, n, template, W, keep, data, design,
-                                                                         _steps_finer(edge, STEP_REFINEMENTS))[:2]
+                                                                         steps_finer(edge, STEP_REFINEMENTS))[:2]
                             if fine_cell < data_fraction:
                                 data_fraction, fraction = fine_cell, min(fraction, fine_fraction)
                     if _scraped_under(data_fraction, plain_cell, misfit_bar, large):
@@ -605,7 +454,7 @@ def _aligned_in_shadow_first(crop: np.ndarray, n: int, template: np.ndarray, str
     cell, fraction = _shadow_explained(crop, n, template, W, None, data, design)[:2]
     if edge is not None:
         fine_cell, fine_fraction = _shadow_explained(crop, n, template, W, None, data, design,
-                                                     _steps_finer(edge, STEP_REFINEMENTS))[:2]
+                                                     steps_finer(edge, STEP_REFINEMENTS))[:2]
         cell, fraction = min(cell, fine_cell), min(fraction, fine_fraction)
     fit = _photometric(crop, template, W, None, data, design)
     if fit is None:  # no print there, or one in reverse
@@ -668,7 +517,7 @@ LARGE_REALIGN_REACH = 2.0
 #: shadow)
 REALIGN_ROUNDS = 2
 #: the edge found among the steps near the coarse one is refined this many times among steps a
-#: third as far apart each time: one shift of :data:`STEP_SHIFTS` is 2.5 px on a 45 px print, and
+#: third as far apart each time: one shift of :data:`~find_gcp.light_model.STEP_SHIFTS` is 2.5 px on a 45 px print, and
 #: an edge misplaced by half that is taken out of the photo as a false edge of its own (the
 #: photos of seed 1 with an edge across a print: median centre error 0.050 px with the rounds in
 #: the template's shadow alone, 0.071 without the refinement)
@@ -676,7 +525,7 @@ STEP_REFINEMENTS = 2
 #: ... and after REALIGN_ROUNDS, the plain template is aligned this many times to the photo with
 #: the refined shadow taken out (:func:`_unshaded`). Same photos as REALIGN_ROUNDS: 0.113 / 0.179
 #: px RMS with 2, 0.116 / 0.183 with 1; 0.136 / 0.201 with none and no refinement. The edge is
-#: carried over to each new alignment (:func:`_step_moved`): refined among the finest steps alone
+#: carried over to each new alignment (:func:`step_moved`): refined among the finest steps alone
 #: without that, 0.113 / 0.194 px; with all three families in every round, 0.113 / 0.174 for
 #: three times the fits. A floor on the step's depth (a fifth of the white) changed nothing
 UNSHADED_ROUNDS = 2
@@ -707,26 +556,17 @@ def _rejected(cell: float, fraction: float, plain_cell: float, misfit_bar: Optio
             or (residual_bar is not None and fraction > residual_bar))
 
 
-def _steps_finer(step: Step, level: int) -> Tuple[Step, ...]:
-    """The turns and shifts of :func:`_steps_near` divided by ``3 ** level`` around ``step``,
-    and its softness times (1 -/+ a share that shrinks as fast)."""
-    angle, offset, soft = step
-    k = 3.0 ** level
-    return tuple((angle + da / k, offset + do / k, soft * f) for da in STEP_TURNS_DEG for do in STEP_SHIFTS
-                 for f in (1.0 / (1.0 + 1.0 / k), 1.0, 1.0 + 1.0 / k))
-
-
 def _shadow_light(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndarray, keep: Optional[np.ndarray],
                   data: np.ndarray, design: Tuple[np.ndarray, np.ndarray], around: Step, coarse: bool = True,
                   ) -> Tuple[float, Optional[np.ndarray], Optional[Step], Optional[np.ndarray]]:
     """(RMS misfit, the print as the photo shows it, the step, its light coefficients) for the
-    shadow edge that fits the whole print best: the best of :func:`_steps_near` ``around``,
+    shadow edge that fits the whole print best: the best of :func:`steps_near` ``around``,
     refined :data:`STEP_REFINEMENTS` times among ever finer steps about it. ``coarse=False``
     takes ``around`` for an edge refined so before and carried over to this alignment
-    (:func:`_step_moved`), and refines it among the finest steps alone."""
+    (:func:`step_moved`), and refines it among the finest steps alone."""
     coarse = coarse or STEP_REFINEMENTS < 1
     if coarse:
-        _, rms, seen, step, coef = _shadow_explained(crop, n, template, W, keep, data, design, _steps_near(around),
+        _, rms, seen, step, coef = _shadow_explained(crop, n, template, W, keep, data, design, steps_near(around),
                                                      by_rms=True)
     else:
         rms, seen, step, coef = math.inf, None, around, None
@@ -734,41 +574,10 @@ def _shadow_light(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndarray,
         if step is None:
             break
         _, finer_rms, finer_seen, finer_step, finer_coef = _shadow_explained(
-            crop, n, template, W, keep, data, design, _steps_finer(step, level), by_rms=True)
+            crop, n, template, W, keep, data, design, steps_finer(step, level), by_rms=True)
         if finer_step is not None and finer_rms <= rms:
             rms, seen, step, coef = finer_rms, finer_seen, finer_step, finer_coef
     return rms, seen, step, coef
-
-
-def _step_moved(step: Step, H: np.ndarray, shape: Tuple[int, int], n_cells: float) -> Step:
-    """``step`` as it lies over the template after the template moved by ``H`` (old template
-    frame -> new): a shadow's edge stays where the photo has it while the print is aligned."""
-    h, w = shape
-    angle, offset, soft = step
-    turn = math.radians(angle)
-    normal, along = np.array([math.cos(turn), math.sin(turn)]), np.array([-math.sin(turn), math.cos(turn)])
-    on = offset * normal
-    g = np.array([on - 0.25 * along, on + 0.25 * along, on + (soft / n_cells) * normal])  # as _light_coordinates
-    scale, mid = np.array([w, h], dtype=np.float64), np.array([(w - 1) / 2, (h - 1) / 2])
-    moved = cv2.perspectiveTransform((g * scale + mid).reshape(-1, 1, 2), H).reshape(3, 2)
-    q = np.stack(_light_coordinates(moved[:, 0], moved[:, 1], h, w), axis=1)
-    e = q[1] - q[0]
-    normal = np.array([e[1], -e[0]]) / max(float(np.hypot(*e)), 1e-12)
-    if normal @ (q[2] - q[0]) < 0:
-        normal = -normal
-    return (math.degrees(math.atan2(normal[1], normal[0])), float(normal @ q[0]),
-            float(normal @ (q[2] - q[0])) * n_cells)
-
-
-def _shade_at(step: Union[Step, Band], gx: np.ndarray, gy: np.ndarray, n_cells: float) -> np.ndarray:
-    """The shade (0 lit .. 1 shaded) of a step or a band at light-model coordinates ``gx``, ``gy``
-    (:func:`_light_coordinates`) of a template ``n_cells`` across."""
-    turn = math.radians(step[0])
-    across = math.cos(turn) * gx + math.sin(turn) * gy
-    if len(step) == 3:
-        return _ramp(across, step[1], step[2], n_cells)
-    _, middle, soft, width = step
-    return _ramp(across.copy(), middle - width / 2, soft, n_cells) - _ramp(across, middle + width / 2, soft, n_cells)
 
 
 def _unshaded(crop: np.ndarray, W: np.ndarray, coef: np.ndarray, step: Union[Step, Band], shape: Tuple[int, int],
@@ -785,8 +594,8 @@ def _unshaded(crop: np.ndarray, W: np.ndarray, coef: np.ndarray, step: Union[Ste
     rows, cols = np.mgrid[0:crop.shape[0], 0:crop.shape[1]].astype(np.float64)
     at = cv2.perspectiveTransform(np.stack([cols, rows], axis=-1).reshape(-1, 1, 2), np.linalg.inv(W))
     at = at.reshape(crop.shape + (2,))
-    gx, gy = _light_coordinates(at[..., 0], at[..., 1], h, w)
-    s = _shade_at(step, gx, gy, n_cells)
+    gx, gy = light_coordinates(at[..., 0], at[..., 1], h, w)
+    s = shade_at(step, gx, gy, n_cells)
     black = coef[0] + coef[1] * gx + coef[2] * gy
     contrast = np.maximum(coef[3] + coef[4] * gx + coef[5] * gy, 1.0)
     # a fit that darkens the contrast past a quarter of itself is not a shadow to divide out
@@ -827,7 +636,7 @@ def _realign_in_shadow(fittest: Step, strip: np.ndarray, crop: np.ndarray, src: 
     (:data:`UNSHADED_ROUNDS`), from the best alignment so far, the plain template is aligned to
     the photo with that shadow taken out (:func:`_unshaded`), since a shadow drawn on the
     template moves with it while the photo's stays put. After each round the edge is carried
-    over to the new alignment (:func:`_step_moved`) and refined there among the finest steps
+    over to the new alignment (:func:`step_moved`) and refined there among the finest steps
     alone. The alignment whose refined shadow fits the whole print best is kept, the first one
     included. The rounds start from the first alignment or from the quad it started from
     (``opened``, OpenCV's corners), whichever the refined shadow fits better: the plain template
@@ -867,7 +676,7 @@ def _realign_in_shadow(fittest: Step, strip: np.ndarray, crop: np.ndarray, src: 
                 run = _run_ecc(seen, strip, crop, src, start, cell_px)
             if run is None:
                 break
-            step = _step_moved(step, np.linalg.inv(run[0]) @ Wk, template.shape, n_cells)
+            step = step_moved(step, np.linalg.inv(run[0]) @ Wk, template.shape, n_cells)
             Wk, correlation = run[0], run[1]
             rms, seen, step, coef = _shadow_light(crop, n, template, Wk, keep, data, design, step, coarse=False)
             if seen is None:
@@ -890,7 +699,7 @@ def _judged_in_band(crop: np.ndarray, n: int, template: np.ndarray, strip: np.nd
     :data:`BAND_CLEARANCE` of the misfit bar (``bars``: misfit, residual). The band that fits
     the whole print best of :data:`COARSE_BANDS` (found on ``coarse``, the marker's
     :func:`_template` at :data:`MIN_PX_PER_CELL`, whose band images are cached: the thousands of
-    bands are most of the cost) is refined (:func:`_bands_near`) and the misfits are measured in
+    bands are most of the cost) is refined (:func:`bands_near`) and the misfits are measured in
     the refined band that leaves the smallest worst cell. A read that
     then clears its bars is placed: aligned :data:`BAND_ROUNDS` times,
     the plain template to the photo with the band taken out (:func:`_unshaded`), as in a
@@ -903,7 +712,7 @@ def _judged_in_band(crop: np.ndarray, n: int, template: np.ndarray, strip: np.nd
                                 by_rms=True)[3]
     if fittest is None:
         return unchanged
-    cell, fraction, seen, band, _ = _shadow_explained(crop, n, template, W, keep, data, design, _bands_near(fittest))
+    cell, fraction, seen, band, _ = _shadow_explained(crop, n, template, W, keep, data, design, bands_near(fittest))
     misfit_bar, residual_bar = bars
     if seen is None or not cell <= BAND_CLEARANCE * misfit_bar:
         return unchanged
@@ -911,7 +720,7 @@ def _judged_in_band(crop: np.ndarray, n: int, template: np.ndarray, strip: np.nd
     if place and (residual_bar is None or fraction <= residual_bar):
         n_cells = n + 2 * QUIET_CELLS
         for _ in range(BAND_ROUNDS):
-            _, _, _, band, coef = _shadow_explained(crop, n, template, W, keep, data, design, _bands_near(band),
+            _, _, _, band, coef = _shadow_explained(crop, n, template, W, keep, data, design, bands_near(band),
                                                     by_rms=True)
             if band is None:
                 break
@@ -961,7 +770,7 @@ def _run_ecc(template: np.ndarray, strip: np.ndarray, crop: np.ndarray, src: np.
              ) -> Optional[Tuple[np.ndarray, float, float, Optional[np.ndarray]]]:
     """Align from one starting quad: (warp template->crop, correlation, occluded fraction,
     template pixels kept), or None if ECC fails or its result is not trusted. ``design``: the
-    template's :func:`_design`, when cached."""
+    template's :func:`template_design`, when cached."""
     W = cv2.getPerspectiveTransform(src.astype(np.float32), start.astype(np.float32)).astype(np.float32)
     mask = None
     correlation = math.nan

@@ -71,7 +71,7 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
    (800 photos), 35 more on DICT_4X4_100 seeds 1-3, false reads unchanged (5 and 21); about
    4 % more time on the dense photos (paired runs: 18.3 / 16.5 s against 18.5 / 17.4 s). On
    quads of 16 px and more a band of shade (a pole's shadow narrower than the print, two edges)
-   is read in its light the same way (``refine.COARSE_BANDS``).
+   is read in its light the same way (``light_model.COARSE_BANDS``).
 
 A read from the second look counts only when the marker's template then aligns to the photo
 (``find_gcp.refine``, with the stone masked out) with a residual of at most

@@ -435,7 +435,7 @@ def test_a_frame_is_read_in_a_shadows_light_only_where_the_step_could_be_light(m
 
 def test_a_print_across_a_band_of_shade_is_read_in_the_light_its_frame_shows(monkeypatch):
     # a pole's shadow narrower than the print: its two edges cross the frame, which no one edge
-    # explains, so without the bands (refine.COARSE_BANDS) the frame's light was not read at all
+    # explains, so without the bands (light_model.COARSE_BANDS) the frame's light was not read at all
     def reads(count=24):
         right = 0
         for k in range(count):
