@@ -9,7 +9,7 @@ terms: their images over a template (:func:`shadow_steps`, :func:`coarse_bands`)
 the fits search (:data:`COARSE_STEPS`, :data:`COARSE_BANDS` and the finer ones about a step or
 a band), the least-squares fit of every step at once (:func:`step_fits`), whether a band's fit
 could be light at all (:func:`band_is_light`), and a step carried over as the template moves
-(:func:`step_moved`). ``detect.frame_light`` fits the same steps and bands to a print's frame.
+(:func:`step_moved`). ``cells.frame_light`` fits the same steps and bands to a print's frame.
 
 Light-model coordinates run from -1/2 to 1/2 across the template, 0 at its centre; pixels follow
 the project's convention (the centre of the top-left pixel is (0, 0)).
@@ -102,7 +102,7 @@ def shadow_steps(h: int, w: int, n_cells: float) -> np.ndarray:
 #: template's width, softness of its two edges in cells)
 Band = Tuple[float, float, float, float]
 #: the bands a large print still over its bar after one edge is judged in, and a frame is
-#: fitted with (``detect.frame_light``): every 7.5 degrees, middles 0.05 apart, widths of about
+#: fitted with (``cells.frame_light``): every 7.5 degrees, middles 0.05 apart, widths of about
 #: 0.8 to 3.3 cells of a 3x3 print's template, a cell soft. A narrow band is fitted only by a
 #: band within a few degrees of its direction: 9 degrees off, a 58 px print's worst cell 0.32
 #: in the best band against 0.10

@@ -47,7 +47,7 @@ brings under its bars is placed with the band taken out of the photo. A band mus
 lighten) the black level and the contrast alike, as light does (:func:`band_is_light`): glare
 on a burnt print leaves a stripe of darker black with more contrast that a band would otherwise
 explain. On the strata bench (3x3, OpenCV 5.1) the bands, with the frames' bands of
-``detect.frame_light``, found 13 more markers on seeds 1-5 (800 photos), false reads unchanged;
+``cells.frame_light``, found 13 more markers on seeds 1-5 (800 photos), false reads unchanged;
 without :data:`BAND_CLEARANCE` one look-alike more read as an id. Fitted on the frames of
 prints of 16 px and more alone, and searched on the template at 4 px per cell, they found 3
 fewer of the 22 that they and the blob pass's lower contrast for large prints in the shade
@@ -118,8 +118,8 @@ class Alignment:
 def _template(cells_key: bytes, n: int, p: int, blur_key: int,
               border: int) -> Tuple[np.ndarray, np.ndarray, np.ndarray, Tuple[np.ndarray, np.ndarray]]:
     """(template 0..1 float32, quiet-zone strip mask uint8, data-cell index per pixel (-1 outside
-    the data cells), its :func:`template_design`) for one cell pattern, ``p`` px per cell, blur (sigma in
-    template px x 100) and border width in cells. The sharp template and the masks are cached
+    the data cells), its :func:`template_design`) for one cell pattern, ``p`` px per cell, blur
+    (sigma in template px x 100) and border width in cells. The sharp template and the masks are cached
     apart: the blur key varies with every marker's size, they do not.
     """
     template = sharp_template(cells_key, n, p)
@@ -142,7 +142,8 @@ def _photometric(crop: np.ndarray, template: np.ndarray, W: np.ndarray, keep: Op
     ``L_i`` of :func:`light_basis`, so black level and contrast may vary across the print, and
     the tone curve may bend: sun burn saturates a print's whites and bleeds them into the black
     cells, so the blurred edges of the photo are not a straight function of the template's.
-    ``design`` is the template's :func:`template_design` when it is at hand (cached with the template).
+    ``design`` is the template's :func:`template_design` when it is at hand (cached with the
+    template).
 
     Returns (contrast at the centre, residual fraction, per-template-pixel residual in local
     contrast units, valid mask, worst data cell's residual fraction) or None when too few
@@ -212,8 +213,8 @@ def _shadow_explained(crop: np.ndarray, n: int, template: np.ndarray, W: np.ndar
     fits best (the smallest sum of squared misfits in grey levels, least squares' own, which is
     also what picks the fourth item; the worst cell is then not measured: NaN); all steps are
     fitted at once (normal equations, one 8x8 system per step). ``design``: the template's
-    :func:`template_design`, when cached (its light and template x light columns are the model's without
-    the step). The coefficients are those of [light (3), template x light (3), step, template x
+    :func:`template_design`, when cached (its light and template x light columns are the model's
+    without the step). The coefficients are those of [light (3), template x light (3), step, template x
     step], as :func:`_unshaded` takes them."""
     h, w = template.shape
     warped = in_template_frame(crop, W, template.shape)

@@ -65,7 +65,7 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
 6. last, every quad that read as no id or as one that did not hold up (OpenCV's own dropped
    reads, rejected quads, outline quads and failed reads of the steps above) and on which no
    marker has been found is read again in the light its frame shows (:func:`reads_in_shadow`,
-   ``detect.frame_light``): a shadow's edge across a print puts its cells on both sides of any
+   ``cells.frame_light``): a shadow's edge across a print puts its cells on both sides of any
    one threshold, so a white cell in the shade reads black (in the 3x3 set, often as another id)
    or the bits match none. On the strata bench (OpenCV 5.1) 34 more markers on 3x3 seeds 1-5
    (800 photos), 35 more on DICT_4X4_100 seeds 1-3, false reads unchanged (5 and 21); about
@@ -90,8 +90,9 @@ import cv2
 import numpy as np
 
 from . import dictionaries
+from .cells import frame_light, frame_values, sample_cells_of
 from .deep_shade import EdgeTile, dark_regions, shade_edges, stretched
-from .detect import clockwise, frame_light, frame_values, mean_side, sample_cells_of
+from .detect import clockwise, mean_side
 from .opencv_cells import Doubtful
 from .refine import LARGE_SHADOW_SIDE_PX
 from .search import BLURRED_MIN_SIDE_PX, blurred_search_runs, likeliest_square, search_blurred, search_outline, search_square
@@ -170,7 +171,7 @@ def _frame_reads_other(gray: np.ndarray, d: MarkerDetection, quad: np.ndarray, d
 
 def reads_in_shadow(gray: np.ndarray, quads: Sequence[np.ndarray], dictionary: str,
                     border_bits: int) -> List[Optional[Read]]:
-    """Reads of ``quads`` in the light their frames show (``detect.frame_light``): a shadow's
+    """Reads of ``quads`` in the light their frames show (``cells.frame_light``): a shadow's
     edge across a print puts its cells on both sides of any one threshold, so :func:`read_quads`
     reads another id there or none. Where a shadow's step explains the frame, each cell is
     light when it is above the midpoint of the black and white levels that step gives at that

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from find_gcp.api import detect_markers
-from find_gcp import detect
-from find_gcp.detect import (Detector, build_config, cell_levels, decode_margin, margin_in_shadow, quad_centre,
-                             resolve_duplicates)
+from find_gcp import cells, detect
+from find_gcp.cells import cell_levels
+from find_gcp.detect import Detector, build_config, decode_margin, margin_in_shadow, quad_centre, resolve_duplicates
 from find_gcp.dictionaries import marker_cells
 from find_gcp.synthetic.camera import Camera
 from find_gcp.synthetic.effects import Effects, Shadow
@@ -95,11 +95,11 @@ def test_cells_of_more_quads_than_one_remap_takes_are_sampled_alike():
     photo = cv2.GaussianBlur((rng.random((700, 900)) * 255).astype(np.uint8), (0, 0), 2)
     quads = [np.array([[x, y], [x + 21, y + 2], [x + 19, y + 23], [x - 2, y + 21]], float)
              for x, y in rng.random((1500, 2)) * [850, 650]]
-    together = detect.sample_cells_of(photo, quads, 6)
+    together = cells.sample_cells_of(photo, quads, 6)
     assert together.shape == (1500, 6, 6)
-    one_by_one = np.stack([detect.sample_cells(photo, q, 6) for q in quads])
+    one_by_one = np.stack([cells.sample_cells(photo, q, 6) for q in quads])
     assert np.array_equal(together, one_by_one)
-    assert detect.sample_cells_of(photo, [], 6).shape == (0, 6, 6)
+    assert cells.sample_cells_of(photo, [], 6).shape == (0, 6, 6)
 
 
 def _out_of_focus(dictionary, side_m, blur_sigma, seed):

@@ -9,7 +9,7 @@ import pytest
 
 from find_gcp.detect import Detector, build_config
 from find_gcp.images import read_gray
-from find_gcp import detect, refine, second_look
+from find_gcp import cells, detect, refine, second_look
 from find_gcp.second_look import _tried, read_quad, read_quads, reads_in_shadow
 from find_gcp.synthetic.effects import Effects, Shadow
 from find_gcp.synthetic.scene import render_marker_patch
@@ -427,10 +427,10 @@ def test_a_frame_is_read_in_a_shadows_light_only_where_the_step_could_be_light(m
     # of another dictionary read as survey id 7 so, full-shade bench on OpenCV 4.8)
     shade = _frame((20, 235), (3, 40))
     not_light = _frame((49, 235), (106, 248))
-    assert detect.frame_light(shade, 5)[2][0]
-    assert not detect.frame_light(not_light, 5)[2][0]
-    monkeypatch.setattr(detect, "band_is_light", lambda black, contrast: np.ones(np.shape(black), dtype=bool))
-    assert detect.frame_light(not_light, 5)[2][0]  # which any step's fit would explain
+    assert cells.frame_light(shade, 5)[2][0]
+    assert not cells.frame_light(not_light, 5)[2][0]
+    monkeypatch.setattr(cells, "band_is_light", lambda black, contrast: np.ones(np.shape(black), dtype=bool))
+    assert cells.frame_light(not_light, 5)[2][0]  # which any step's fit would explain
 
 
 def test_a_print_across_a_band_of_shade_is_read_in_the_light_its_frame_shows(monkeypatch):
@@ -448,12 +448,12 @@ def test_a_print_across_a_band_of_shade_is_read_in_the_light_its_frame_shows(mon
 
     with_bands = reads()
     assert with_bands >= 22, with_bands  # 24 of 24 (OpenCV 5.1)
-    detect._frame_fits.cache_clear()
+    cells._frame_fits.cache_clear()
     try:
-        monkeypatch.setattr(detect, "coarse_bands", lambda h, w, n_cells: np.zeros((0, h * w)))
+        monkeypatch.setattr(cells, "coarse_bands", lambda h, w, n_cells: np.zeros((0, h * w)))
         assert reads() <= with_bands - 12
     finally:
-        detect._frame_fits.cache_clear()
+        cells._frame_fits.cache_clear()
 
 
 def test_markers_misread_across_a_shadows_edge_are_found(monkeypatch):
