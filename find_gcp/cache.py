@@ -66,8 +66,9 @@ logger = logging.getLogger(__name__)
 #: deep shade read in tiles with the shade's light brought up; 37: tiles along bands of deep shade
 #: too, their light measured along the band or edge, and reads that do not hold up in the photo
 #: measured in a tile's light; 38: reads from deep shade checked in their frame's light at the
-#: quad they were read at as well; 39: a frame's light only from steps that could be light)
-CACHE_VERSION = 39
+#: quad they were read at as well; 39: a frame's light only from steps that could be light;
+#: 40: the blurrier search in the 3x3 set too, in photos whose prints show them blurred)
+CACHE_VERSION = 40
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]

@@ -517,7 +517,7 @@ BLUR_TRY_RESIDUAL = 0.07
 #: blur (up to 0.24 px), those that gained less than this in fit the worst; prints blurred by
 #: pixels gain 2-4x
 BLUR_PLACE_GAIN = 0.75
-#: ``Detector.photo_is_sharp`` judges a photo by the frames of its largest reads, up to this
+#: ``Detector.photo_blurred`` judges a photo by the frames of its largest reads, up to this
 #: many, with cells of this size and more (px; a blur is fitted up to ``refine.BLUR_MAX_CELLS``
 #: of a cell, and at 4 px that reaches the blurrier search's 1.2 px). On the strata bench's
 #: DICT_4X4_100 seed 1 the 79 reads of the blurrier search were all in its 66 photos blurred by
@@ -600,22 +600,26 @@ class Detector:
         measured = [(quad, self.measure(gray, quad, marker_id, image)) for quad, marker_id in zip(corner_list, id_list)]
         found = [d for _, d in measured if d is not None]
         if self.config.second_look:
-            from .search import blurred_search_runs
+            from .search import blur_must_show, blurred_search_runs
             from .second_look import look_again
 
             dropped = [quad for quad, d in measured if d is None]
-            sharp = blurred_search_runs(self) and self.photo_is_sharp(gray, found)
-            found += look_again(gray, self, found, rejected, image, dropped, sharp=sharp)
+            blurred = False  # whether the blurrier template search runs in this photo
+            if blurred_search_runs(self):
+                shown = self.photo_blurred(gray, found)
+                blurred = shown is True if blur_must_show(self) else shown is not False
+            found += look_again(gray, self, found, rejected, image, dropped, blurred_search=blurred)
         detections, problems = resolve_duplicates(found, image)
         height, width = gray.shape
         return ImageResult(path=image, width=width, height=height, detections=detections, problems=problems)
 
-    def photo_is_sharp(self, gray: np.ndarray, found: Sequence[MarkerDetection]) -> bool:
-        """Whether the first pass's reads show a sharp photo: of its :data:`SHARP_READS` largest
-        reads with cells of :data:`SHARP_MIN_CELL_PX` and more (spot-like ids left out), at least
-        two, whose frames fit best, on average, nearer the usual template blur (``PHOTO_BLUR_PX``)
-        than the blurrier search's (``search.BLURRED_PX``; :func:`find_gcp.refine.fitted_blur`).
-        Blur is the photo's: the optics and the drone's motion, not the print's."""
+    def photo_blurred(self, gray: np.ndarray, found: Sequence[MarkerDetection]) -> Optional[bool]:
+        """Whether the first pass's reads show a blurred photo: True or False when at least two
+        of its :data:`SHARP_READS` largest reads with cells of :data:`SHARP_MIN_CELL_PX` and more
+        (spot-like ids left out) are at hand, None when fewer are. Blurred when their frames fit
+        best, on average, nearer the blurrier search's template blur (``search.BLURRED_PX``) than
+        the usual one (``PHOTO_BLUR_PX``; :func:`find_gcp.refine.fitted_blur`). Blur is the
+        photo's: the optics and the drone's motion, not the print's."""
         from .search import BLURRED_PX
 
         n = len(self.expected_cells(0))
@@ -623,10 +627,10 @@ class Detector:
                         and not dictionaries.spot_like(self.config.dictionary, d.marker_id)),
                        key=lambda d: d.side_px, reverse=True)[:SHARP_READS]
         if len(large) < 2:
-            return False
+            return None
         blurs = [fitted_blur(gray, np.asarray(d.corners), self.expected_cells(d.marker_id), self.border_bits)
                  for d in large]
-        return float(np.mean(blurs)) < (PHOTO_BLUR_PX + BLURRED_PX) / 2
+        return bool(float(np.mean(blurs)) >= (PHOTO_BLUR_PX + BLURRED_PX) / 2)
 
     def aruco_reads(self, gray: np.ndarray, doubtful: bool = False, search_rejected: bool = True) -> "OpenCVReads":
         """OpenCV's reads of ``gray`` and the quads it rejected; with ``doubtful``, the reads

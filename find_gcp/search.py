@@ -17,10 +17,12 @@ any other id's does. So the paper outlines of prints that no marker explains are
    decode margin, which such a print fails by construction.
 4. when nothing is kept, the search runs once more with the templates blurred as a blurred photo
    shows a print (:data:`BLURRED_PX` instead of ``PHOTO_BLUR_PX``), whose cells misfit the sharper
-   template past their bar, and with a tighter ratio (:data:`BLURRED_RATIO_SHARE`); only where
-   the searched ids are :data:`BLURRED_MIN_DISTANCE` cells apart or more (DICT_4X4_100 and other
-   sets that correct a cell, not the 3x3 set) and the square is not small
-   (:data:`BLURRED_MIN_SIDE_PX`). :func:`search_blurred` runs it alone, at the black squares
+   template past their bar, and with a tighter ratio (:data:`BLURRED_RATIO_SHARE`), on squares
+   that are not small (:data:`BLURRED_MIN_SIDE_PX`). It runs in a photo unless its prints show it
+   sharp, and where the searched ids are fewer than :data:`BLURRED_MIN_DISTANCE` cells apart (the
+   3x3 set) only in one whose prints show it blurred, its reads held to
+   :data:`BLURRED_CLEARANCE` of their bar (``Detector.photo_blurred``, :func:`blur_must_show`).
+   :func:`search_blurred` runs it alone, at the black squares
    OpenCV outlined and no threshold read, and at the likeliest of a blob's unread quads
    (:func:`likeliest_square`; :mod:`find_gcp.second_look`).
 
@@ -69,16 +71,21 @@ SEARCH_MAX_IDS = 100
 #: bench's DICT_4X4_100 seed 2, its 48 photos blurred by a 1.2 px gaussian: 12-16 px markers
 #: found 30 -> 67 of 115, false reads 2 = 2 (at 1.0: 57; at 1.4: 72, and false reads 4)...
 BLURRED_PX = 1.2
-#: ...only in dictionaries whose searched ids differ in at least this many cells, in any turn
-#: (``dictionaries.min_distance``): with more freedom to fit, a look-alike in the 3x3 set, where a
-#: quarter of all patterns are some id, fits one (seeds 2-5: 60 more markers, 4 more false reads),
-#: in DICT_4X4_100 it seldom does. Measured again with the bars of cache version 39 (OpenCV 5.1):
-#: 17 / 17 / 10 / 12 / 18 more markers on seeds 1-5, all blurred and under 16 px, none lost, and no
-#: new false read there nor on 160 extra photos without markers; but on seed 1's 40 extra ones a
-#: blurred 15 px print of another dictionary read as survey id 7 (worst cell 0.116, runner-up 0.235:
-#: 0.49 of it, at a bar of 0.5), which puts the bench's false reads per 100 MP over the target (0.87
-#: -> 1.74). The 35 true reads of seeds 1-2 spread evenly over ratios of 0.11-0.50: a ratio tight
-#: enough to drop that read drops a share of them, on the evidence of one read. Left as it was...
+#: ...and in dictionaries whose searched ids differ in fewer than this many cells, in any turn
+#: (``dictionaries.min_distance``: the 3x3 set, where a quarter of all patterns are some id, not
+#: DICT_4X4_100), only in a photo whose first-pass prints show it blurred (``Detector.photo_blurred``:
+#: two large reads at least; in DICT_4X4_100 it runs unless they show it sharp), and its reads must
+#: fit within BLURRED_CLEARANCE of their bar. At first it did not run in the 3x3 set at all: with
+#: more freedom to fit, a look-alike there fits some id (seeds 2-5: 60 more markers, 4 more false
+#: reads). With the bars of cache version 39 it found 17 / 17 / 10 / 12 / 18 more markers on seeds
+#: 1-5, but on seed 1's 40 extra photos without markers it read a blurred 15 px print of another
+#: dictionary as survey id 7 (worst cell 0.116, 0.53 of its bar, at 0.49 of the runner-up's), and on
+#: blurred scenes like the tests' (``tests/test_search.py``, 72 photos) blobs look-alikes of 15 px
+#: as ids 3 times (0.62-0.92 of the bar, at 0.44-0.50 of the runner-up's), where its 37 true reads
+#: fitted within 0.10-0.48 of their bar. As it runs now (3x3, OpenCV 5.1): on the strata bench's seeds 1-5
+#: 13 / 14 / 7 / 6 / 11 more markers, all blurred and under 16 px, none lost, false reads unchanged
+#: (its photos without markers never show blur); full shade, seeds 1-2: 10 / 11 more; ragged full
+#: shade, seed 1: 10; OpenCV 4.8, seeds 1-3: 15 / 12 / 6; no false read on those 72 test photos
 BLURRED_MIN_DISTANCE = 3
 #: ...and not on squares with sides under this (px): at two pixels to a 4x4 cell, blurred, a
 #: true marker of another id fits it (false reads 2 -> 5 on those photos without this). The
@@ -92,6 +99,11 @@ BLURRED_MIN_DISTANCE = 3
 #: dense photos (paired runs on a machine whose speed varied by 20 % within the hour)
 BLURRED_MIN_SIDE_PX = 12.0
 BLURRED_RATIO_SHARE = 5 / 6
+#: in the 3x3 set (ids fewer than BLURRED_MIN_DISTANCE cells apart) a read of the blurrier search
+#: must fit within this share of its misfit bar (see BLURRED_MIN_DISTANCE for the figures): of the
+#: 158 reads it added on the strata bench without it (3x3 seeds 1-5, full and ragged shade, 4.8),
+#: 147 fit within 0.5 of their bar
+BLURRED_CLEARANCE = 0.5
 #: no search on squares with cells under this (px): too small to show a pattern (a 3x3 print
 #: under 7 px, a 4x4 one under 8.4). On Find-GCP's own 24 MP sample photo
 #: (samples/20191029_110429.jpg) the search read id 9 of the 3x3 set in 6 px of lettering on a
@@ -203,8 +215,8 @@ def search_outline(gray: np.ndarray, outline: np.ndarray, detector: "Detector",
                    image: str = "", blurred: bool = True) -> Optional[MarkerDetection]:
     """The marker whose template alone fits inside a print's paper ``outline`` (4 corners,
     starting at any of them, either way round), or None; see the module text. ``blurred=False``
-    skips the blurrier search (step 4) in a photo whose prints show it is sharp
-    (``Detector.photo_is_sharp``)."""
+    skips the blurrier search (step 4): in a photo whose prints show it sharp, and in the 3x3
+    set in one whose prints do not show it blurred (:func:`blur_must_show`)."""
     hyps = hypotheses(detector.config.dictionary, detector.border_bits)
     if not hyps:  # nothing to search (search_square also turns down a set without a runner-up)
         return None
@@ -236,13 +248,14 @@ def search_square(gray: np.ndarray, square: np.ndarray, detector: "Detector",
 def search_blurred(gray: np.ndarray, square: np.ndarray, detector: "Detector",
                    image: str = "") -> Optional[MarkerDetection]:
     """The blurrier search alone (step 4 of the module text) at a black ``square`` (4 corners,
-    any order round), or None; it runs only in dictionaries whose ids are
-    :data:`BLURRED_MIN_DISTANCE` cells apart, on squares of :data:`BLURRED_MIN_SIDE_PX` and more."""
+    any order round), or None; on squares of :data:`BLURRED_MIN_SIDE_PX` and more. Which photos
+    it runs in is the caller's to judge (:func:`blur_must_show`)."""
     square = clockwise(np.asarray(square, dtype=np.float64).reshape(4, 2))
     if not (mean_side(square) >= BLURRED_MIN_SIDE_PX and blurred_search_runs(detector)):
         return None
     ratio = detector.config.template_search_ratio * BLURRED_RATIO_SHARE
-    return _search(gray, square, detector, image, BLURRED_PX, ratio, aligned_runner_up=True)
+    clearance = BLURRED_CLEARANCE if blur_must_show(detector) else 1.0
+    return _search(gray, square, detector, image, BLURRED_PX, ratio, aligned_runner_up=True, clearance=clearance)
 
 
 def likeliest_square(gray: np.ndarray, squares: Sequence[np.ndarray], detector: "Detector") -> Optional[np.ndarray]:
@@ -263,19 +276,27 @@ def likeliest_square(gray: np.ndarray, squares: Sequence[np.ndarray], detector: 
 
 
 def blurred_search_runs(detector: "Detector") -> bool:
-    """Whether :func:`search_blurred` searches anything with ``detector``'s set-up: a search ratio,
-    a runner-up to beat, and ids :data:`BLURRED_MIN_DISTANCE` cells apart."""
+    """Whether :func:`search_blurred` searches anything with ``detector``'s set-up: a search ratio
+    and a runner-up to beat."""
     dictionary = detector.config.dictionary
-    return bool(detector.config.template_search_ratio and len(hypotheses(dictionary, detector.border_bits)) >= 2
-                and dictionaries.min_distance(dictionary, SEARCH_MAX_IDS) >= BLURRED_MIN_DISTANCE)
+    return bool(detector.config.template_search_ratio and len(hypotheses(dictionary, detector.border_bits)) >= 2)
+
+
+def blur_must_show(detector: "Detector") -> bool:
+    """Whether the blurrier search runs only in photos whose prints show them blurred
+    (``Detector.photo_blurred``): in dictionaries whose searched ids are fewer than
+    :data:`BLURRED_MIN_DISTANCE` cells apart (the 3x3 set). In the others it runs unless they
+    show the photo sharp."""
+    return dictionaries.min_distance(detector.config.dictionary, SEARCH_MAX_IDS) < BLURRED_MIN_DISTANCE
 
 
 def _search(gray: np.ndarray, square: np.ndarray, detector: "Detector", image: str,
-            blur_px: float, ratio: float, aligned_runner_up: bool = False) -> Optional[MarkerDetection]:
+            blur_px: float, ratio: float, aligned_runner_up: bool = False,
+            clearance: float = 1.0) -> Optional[MarkerDetection]:
     """:func:`search_outline` at the black ``square`` (its first guess) with templates blurred
-    by ``blur_px``; the best must misfit by at most ``ratio`` of the runner-up's, and with
-    ``aligned_runner_up`` the runner-up must have aligned (a margin over a hypothesis that did
-    not align was never measured)."""
+    by ``blur_px``; the best must misfit by at most ``ratio`` of the runner-up's and by at most
+    ``clearance`` of its misfit bar, and with ``aligned_runner_up`` the runner-up must have
+    aligned (a margin over a hypothesis that did not align was never measured)."""
     from .second_look import MAX_FIT_RESIDUAL
 
     dictionary, border_bits = detector.config.dictionary, detector.border_bits
@@ -298,7 +319,7 @@ def _search(gray: np.ndarray, square: np.ndarray, detector: "Detector", image: s
     if not (best <= ratio * runner_up and (math.isfinite(runner_up) or not aligned_runner_up)):
         return None
     a = align_marker(gray, square, cells, border_bits=border_bits, retry_corners=False, blur_px=blur_px)
-    if not best <= _bar(detector, marker_id, mean_side(a.corners)):
+    if not best <= clearance * _bar(detector, marker_id, mean_side(a.corners)):
         return None
     # the cells were turned ``turn`` times by np.rot90 (a quarter turn anticlockwise as the photo
     # shows it) to fit the square's corners in the order given: the marker's own first corner

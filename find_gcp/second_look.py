@@ -57,8 +57,8 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
    ring reads light;
 5. a paper outline that still holds no marker is searched with every id's template
    (:func:`find_gcp.search.search_outline`): a burnt, blurred print whose cells no threshold
-   reads. Where ids are 3 cells apart, so are the small squares OpenCV outlined and nothing read
-   (:data:`SQUARE_SEARCH_MAX_PX`), with the blurrier templates alone
+   reads. Where the blurrier search runs (``blurred_search``), so are the small squares OpenCV
+   outlined and nothing read (:data:`SQUARE_SEARCH_MAX_PX`), with the blurrier templates alone
    (:func:`find_gcp.search.search_blurred`): a blurred grey print on bright soil shows no paper.
    So is the likeliest small square of a blob of step 2 none of whose quads reads
    (:data:`BLOB_SQUARES`): OpenCV outlines few blurred prints with a stone on the quiet zone.
@@ -112,8 +112,8 @@ BORDER_LIGHT = 1
 #: a second-look read must align with at most this residual (fraction of its contrast)
 MAX_FIT_RESIDUAL = 0.15
 #: quads OpenCV rejected that no threshold reads get the blurrier template search when their
-#: sides are under this (px; find_gcp.search.search_blurred, which runs only where ids are 3
-#: cells apart and on squares of 12 px and more). A blurred 12-16 px 4x4 print has cells of
+#: sides are under this (px; find_gcp.search.search_blurred, which runs on squares of 12 px and
+#: more, in the 3x3 set only in photos shown blurred). A blurred 12-16 px 4x4 print has cells of
 #: 2-2.7 px that no threshold separates, and a grey one on bright soil has no paper outline to
 #: search: of the 79 such prints seed 1 of the strata bench (DICT_4X4_100) missed, the search
 #: found 51 at their true squares, and 29 of those had no paper outline. Searched only inside
@@ -795,11 +795,13 @@ def paper_quads(gray: np.ndarray, regions: Sequence[Box],
 
 def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDetection],
                rejected: Sequence[np.ndarray], image: str = "",
-               dropped: Sequence[np.ndarray] = (), sharp: bool = False) -> List[MarkerDetection]:
+               dropped: Sequence[np.ndarray] = (), blurred_search: bool = True) -> List[MarkerDetection]:
     """Markers the first pass missed, measured; see the module text. ``dropped``: the quads of
-    reads the first pass measured and dropped (read in a shadow's light, step 6). ``sharp``:
-    the first pass's prints show a sharp photo (``Detector.photo_is_sharp``), so the blurrier
-    template search (:func:`find_gcp.search.search_blurred`) does not run.
+    reads the first pass measured and dropped (read in a shadow's light, step 6).
+    ``blurred_search=False`` skips the blurrier template search
+    (:func:`find_gcp.search.search_blurred`): ``Detector.detect`` runs it only where the first
+    pass's prints do not show the photo sharp, and in the 3x3 set only where they show it
+    blurred (``Detector.photo_blurred``, ``search.blur_must_show``).
 
     A read here counts only when its template aligns (``Detector.measure`` with
     ``require_fit``) with a residual of at most :data:`MAX_FIT_RESIDUAL`: these are quads
@@ -840,7 +842,7 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
     # it in the loop lies there.
     quads = [q for q in rejected if mean_side(q) >= MIN_SIDE_PX and not known.near(q)]
     unread = []  # small black squares OpenCV or the blob pass outlined that no threshold reads: searched last
-    blurred = blurred_search_runs(detector) and not sharp
+    blurred = blurred_search and blurred_search_runs(detector)
     square_max = SQUARE_SEARCH_MAX_PX if blurred else 0.0
     for quad, read in zip(quads, read_quads(gray, quads, dictionary, border_bits)):
         if read is not None and not known.near(quad):

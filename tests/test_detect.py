@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from find_gcp.api import detect_markers
-from find_gcp import cells, detect
+from find_gcp import cells, detect, search
 from find_gcp.cells import cell_levels
 from find_gcp.detect import Detector, build_config, decode_margin, margin_in_shadow, quad_centre, resolve_duplicates
 from find_gcp.dictionaries import marker_cells
@@ -125,6 +125,9 @@ def test_large_prints_out_of_focus_are_read_and_placed_in_their_blur(dictionary,
     for retry in (fitted, usual):
         monkeypatch.setattr(detect, "BLUR_RETRY_STEP", retry)
         monkeypatch.setattr(detect, "BLUR_PLACE_STEP", place if retry == fitted else usual)
+        # without the blur fitted, the blurrier template search (1.2 px) is off too: these photos
+        # show their blur, and alone it reads some of the prints blurred by 3.5 px
+        monkeypatch.setattr(search, "BLURRED_MIN_SIDE_PX", 12.0 if retry == fitted else float("inf"))
         for blur_sigma, view in views.items():
             truth = {m.marker_id: m for m in view.visible_markers()}
             assert len(truth) >= 6

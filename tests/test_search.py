@@ -17,10 +17,6 @@ def burnt():
                    lookalikes=10) for seed in range(12)]
 
 
-def _key(d):
-    return d.marker_id, round(d.col, 3), round(d.row, 3)
-
-
 def test_the_joint_fit_ranks_the_true_id_first_at_the_true_corners(burnt):
     hyps = search.hypotheses("DICT_3X3_32", 1)
     ranked = total = 0
@@ -44,16 +40,22 @@ def test_burnt_prints_no_threshold_reads_are_found_with_their_own_corners(burnt)
     assert _added_reads(burnt, with_search, without, "the search") >= 3
 
 
+def _same_marker(d, others):
+    """Whether ``others`` hold a read of ``d``'s id within half a pixel of it: the same marker,
+    perhaps read by another step (which may place it a little differently)."""
+    return any(o.marker_id == d.marker_id and np.hypot(o.col - d.col, o.row - d.row) < 0.5 for o in others)
+
+
 def _added_reads(scenes, dets_with, dets_without, what):
-    """How many reads ``dets_with`` has that ``dets_without`` lacks, each checked to be a marker
-    in the photo, at its place, in its own corner order; none of ``dets_without`` may be lost."""
+    """How many markers ``dets_with`` reads that ``dets_without`` does not, each checked to be a
+    marker in the photo, at its place, in its own corner order; none of ``dets_without``'s may be
+    lost."""
     added = 0
     for (_, view), dets, dets_plain in zip(scenes, dets_with, dets_without):
         truth = {m.marker_id: m for m in view.visible_markers()}
-        before = {_key(d) for d in dets_plain}
-        assert before <= {_key(d) for d in dets}  # nothing lost
+        assert all(_same_marker(d, dets) for d in dets_plain)  # nothing lost
         for d in dets:
-            if _key(d) in before:
+            if _same_marker(d, dets_plain):
                 continue
             added += 1
             m = truth.get(d.marker_id)
@@ -120,8 +122,10 @@ def _added_by(scenes, monkeypatch, module, name, off, what):
 
 
 def test_blurred_4x4_prints_are_found_by_the_blurrier_second_search(blurred_4x4, monkeypatch):
-    # no dictionary qualifies for the blurrier search: one search
-    added = _added_by(blurred_4x4, monkeypatch, search, "BLURRED_MIN_DISTANCE", 99, "the blurrier search")
+    from find_gcp import second_look
+
+    added = _added_by(blurred_4x4, monkeypatch, second_look, "blurred_search_runs", lambda detector: False,
+                      "the blurrier search")
     assert added >= 5, added  # 9 of the 72 markers when this was written
 
 
@@ -161,17 +165,24 @@ def test_the_likeliest_square_is_the_one_an_id_fits_best(blurred_4x4):
     assert search.likeliest_square(gray, [], drone) is None
 
 
-def test_the_blurrier_search_runs_only_where_ids_are_cells_apart_and_squares_not_small(monkeypatch):
+def test_the_blurrier_search_runs_on_squares_not_small(monkeypatch):
+    # in every dictionary, when the caller asks for it; where ids are fewer than 3 cells apart
+    # (the 3x3 set) Detector.detect asks only in a photo whose prints show it blurred
+    assert search.blur_must_show(Detector(build_config(dictionary=99)))
+    assert not search.blur_must_show(Detector(build_config(dictionary="DICT_4X4_100")))
     blurs = []
     real = search._search
     monkeypatch.setattr(search, "_search", lambda *a, **kw: blurs.append(a[4]) or real(*a, **kw))
     gray = np.full((200, 200), 128, np.uint8)
     gray[60:140, 60:140] = 40  # a dark square on its paper: no id fits it
     outline = np.array([[50, 50], [150, 50], [150, 150], [50, 150]], float)
-    for dictionary, searches in (("DICT_3X3_32", 1), ("DICT_4X4_100", 2)):  # ids 1 and 3 cells apart
+    for dictionary in ("DICT_3X3_32", "DICT_4X4_100"):
         blurs.clear()
         assert search.search_outline(gray, outline, Detector(build_config(dictionary=dictionary))) is None
-        assert len(blurs) == searches, (dictionary, blurs)
+        assert blurs == [search.PHOTO_BLUR_PX, search.BLURRED_PX], (dictionary, blurs)
+        blurs.clear()
+        search.search_outline(gray, outline, Detector(build_config(dictionary=dictionary)), blurred=False)
+        assert blurs == [search.PHOTO_BLUR_PX], (dictionary, blurs)
     blurs.clear()
     small = 75 + (outline - 100) * 0.15  # a 15 px outline: a 4x4 square of 11 px
     search.search_outline(gray, small, Detector(build_config(dictionary="DICT_4X4_100")))
@@ -259,17 +270,85 @@ def test_the_blurrier_search_skips_photos_whose_prints_show_them_sharp(monkeypat
                              dictionary="DICT_4X4_100")
             found = drone.detect(gray).detections
             assert len(found) >= 4
-            judged[blur_sigma, seed] = drone.photo_is_sharp(gray, found)
-    assert all(judged[0.6, seed] for seed in range(3)) and not any(judged[1.6, seed] for seed in range(3)), judged
-    assert not drone.photo_is_sharp(gray, found[:1]), "one read is not enough to tell"
+            judged[blur_sigma, seed] = drone.photo_blurred(gray, found)
+    assert all(judged[0.6, seed] is False for seed in range(3)), judged
+    assert all(judged[1.6, seed] is True for seed in range(3)), judged
+    assert drone.photo_blurred(gray, found[:1]) is None, "one read is not enough to tell"
+
+    calls = _count_blurred_searches(monkeypatch)
+    gray, _ = _scene(0, n_markers=6, side_px=(26, 40), blur_sigma=0.6, grey_prints=False, lookalikes=10,
+                     dictionary="DICT_4X4_100")
+    found = drone.detect(gray).detections
+    assert drone.photo_blurred(gray, found) is False and not calls
+    second_look.look_again(gray, drone, [], [], blurred_search=True)
+    assert calls, "the same photo judged blurred is searched"
+
+
+def _count_blurred_searches(monkeypatch):
+    """A list that grows by one at every blurrier search (:func:`search.search_blurred`, which
+    every path to it goes through)."""
+    from find_gcp import second_look
 
     calls = []
     real = search.search_blurred
     monkeypatch.setattr(search, "search_blurred", lambda *a, **kw: calls.append(1) or real(*a, **kw))
     monkeypatch.setattr(second_look, "search_blurred", search.search_blurred)
-    gray, _ = _scene(0, n_markers=6, side_px=(26, 40), blur_sigma=0.6, grey_prints=False, lookalikes=10,
-                     dictionary="DICT_4X4_100")
-    found = drone.detect(gray).detections
-    assert drone.photo_is_sharp(gray, found) and not calls
-    second_look.look_again(gray, drone, [], [], sharp=False)
-    assert calls, "the same photo judged blurred is searched"
+    return calls
+
+
+@pytest.fixture(scope="module")
+def blurred_3x3():
+    # grey and white 3x3 prints blurred by 1.2 px among look-alikes of every kind: four of
+    # 11-15 px, and two of 24-30 px, whose frames show the blur
+    return [_scene(seed, n_markers=6, side_px=[(24, 30), (11, 15), (11, 15)], blur_sigma=1.2, lookalikes=10)
+            for seed in range(24)]
+
+
+def test_in_the_3x3_set_the_blurrier_search_runs_where_the_prints_show_a_blurred_photo(blurred_3x3, monkeypatch):
+    # a quarter of all 3x3 patterns are some id, so a blurred template fits a look-alike more
+    # often than in DICT_4X4_100: the search runs only where two large reads show the photo
+    # blurred, never in a photo that shows nothing (on the strata bench's photos without markers
+    # it read a blurred print of another dictionary as a survey id)
+    from find_gcp import second_look
+
+    drone = Detector(build_config(dictionary=99))
+    with_it = [drone.detect(gray).detections for gray, _ in blurred_3x3]
+    shown = [drone.photo_blurred(gray, dets) for (gray, _), dets in zip(blurred_3x3, with_it)]
+    assert shown.count(True) >= 20, shown  # 24 of 24 on OpenCV 5.1 and 4.8
+    monkeypatch.setattr(second_look, "blurred_search_runs", lambda detector: False)
+    without = [drone.detect(gray).detections for gray, _ in blurred_3x3]
+    # of 144 markers: 111 -> 118 on OpenCV 5.1, 115 -> 119 on 4.8
+    assert _added_reads(blurred_3x3, with_it, without, "the blurrier search") >= 3
+    monkeypatch.undo()
+
+    calls = _count_blurred_searches(monkeypatch)
+    for blur_sigma, side_px in ((1.2, (12, 16)), (0.6, (26, 40))):  # nothing shown; shown sharp
+        gray, _ = _scene(1, n_markers=6, side_px=side_px, blur_sigma=blur_sigma, lookalikes=10)
+        found = drone.detect(gray).detections
+        assert drone.photo_blurred(gray, found) is (None if blur_sigma > 1 else False)
+        assert not calls, (blur_sigma, side_px)
+        four = Detector(build_config(dictionary="DICT_4X4_100"))  # 3 cells apart: unless shown sharp
+        four.detect(_scene(1, n_markers=6, side_px=side_px, blur_sigma=blur_sigma, lookalikes=10,
+                           dictionary="DICT_4X4_100")[0])
+        assert bool(calls) is (blur_sigma > 1), (blur_sigma, calls)
+        calls.clear()
+
+
+def test_in_the_3x3_set_a_read_of_the_blurrier_search_must_clear_half_its_bar(blurred_3x3, monkeypatch):
+    # the blurrier templates look alike: a blurred dark square with light blobs fits some 3x3 id
+    # well enough to clear its bar and beat the runner-up (at 0.44-0.50 of its misfit), but not
+    # by half the bar, which the true prints here fit within (0.13-0.48 of it)
+    drone = Detector(build_config(dictionary=99))
+
+    def false_reads():
+        count = 0
+        for gray, view in blurred_3x3:
+            truth = {m.marker_id: m for m in view.visible_markers()}
+            for d in drone.detect(gray).detections:
+                m = truth.get(d.marker_id)
+                count += m is None or np.hypot(d.col - m.centre[0], d.row - m.centre[1]) > 0.5
+        return count
+
+    assert false_reads() == 0
+    monkeypatch.setattr(search, "BLURRED_CLEARANCE", 1.0)
+    assert false_reads() >= 1  # 1 on OpenCV 5.1 (and one more that a true read of its id outranks)

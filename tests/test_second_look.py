@@ -126,7 +126,8 @@ def _scene(seed, *, stones=False, lookalikes=0, n_markers=6, side_px=(22, 34), b
     middle of one edge and a tenth of a cell into the black border, like the strata bench's.
     ``shade``: the whole photo in a shadow taking this share of the light. ``at``: the markers'
     (x, y) on the ground, metres from the middle of the photo (25 px each), instead of a grid of
-    3 x 2 places 15 m apart."""
+    3 x 2 places 15 m apart. ``side_px``: the range of the markers' sides, or a list of ranges
+    taken in turn, marker by marker (the look-alikes' sides span them all)."""
     from find_gcp.synthetic.camera import Camera
     from find_gcp.synthetic.clutter import LOOKALIKE_KINDS, Stone, random_lookalike
     from find_gcp.synthetic.markers import MarkerSpec
@@ -136,8 +137,10 @@ def _scene(seed, *, stones=False, lookalikes=0, n_markers=6, side_px=(22, 34), b
     cam = Camera.nadir(1000, 750, focal_px=1000, x=0, y=0, altitude=40)
     gsd = 40 / 1000
     specs, occluders, fakes = [], [], []
+    ranges = side_px if isinstance(side_px, list) else [side_px]
+    side_px = (min(lo for lo, _ in ranges), max(hi for _, hi in ranges))
     for k in range(n_markers):
-        side = float(rng.uniform(*side_px)) * gsd
+        side = float(rng.uniform(*ranges[k % len(ranges)])) * gsd
         x, y = at[k] if at is not None else (-15 + (k % 3) * 15, -7 + (k // 3) * 14)
         grey = grey_prints and k % 2 == 0
         spec = MarkerSpec(k, x, y, side_m=side, rotation_deg=float(rng.uniform(0, 360)), dictionary=dictionary,
