@@ -18,7 +18,7 @@ any other id's does. So the paper outlines of prints that no marker explains are
 4. when nothing is kept, the search runs once more with the templates blurred as a blurred photo
    shows a print (:data:`BLURRED_PX` instead of ``PHOTO_BLUR_PX``), whose cells misfit the sharper
    template past their bar, and with a tighter ratio (:data:`BLURRED_RATIO_SHARE`), on squares
-   that are not small (:data:`BLURRED_MIN_SIDE_PX`). It runs in a photo unless its prints show it
+   that are not small (:func:`blurred_min_side`). It runs in a photo unless its prints show it
    sharp, and where the searched ids are fewer than :data:`BLURRED_MIN_DISTANCE` cells apart (the
    3x3 set) only in one whose prints show it blurred, its reads held to
    :data:`BLURRED_CLEARANCE` of their bar (``Detector.photo_blurred``, :func:`blur_must_show`).
@@ -82,7 +82,7 @@ BLURRED_PX = 1.2
 #: dictionary as survey id 7 (worst cell 0.116, 0.53 of its bar, at 0.49 of the runner-up's), and on
 #: blurred scenes like the tests' (``tests/test_search.py``, 72 photos) blobs look-alikes of 15 px
 #: as ids 3 times (0.62-0.92 of the bar, at 0.44-0.50 of the runner-up's), where its 37 true reads
-#: fitted within 0.10-0.48 of their bar. As it runs now (3x3, OpenCV 5.1): on the strata bench's seeds 1-5
+#: fitted within 0.10-0.48 of their bar. So run, on squares of 12 px (3x3, OpenCV 5.1): on the strata bench's seeds 1-5
 #: 13 / 14 / 7 / 6 / 11 more markers, all blurred and under 16 px, none lost, false reads unchanged
 #: (its photos without markers never show blur); full shade, seeds 1-2: 10 / 11 more; ragged full
 #: shade, seed 1: 10; OpenCV 4.8, seeds 1-3: 15 / 12 / 6; no false read on those 72 test photos
@@ -99,6 +99,15 @@ BLURRED_MIN_DISTANCE = 3
 #: dense photos (paired runs on a machine whose speed varied by 20 % within the hour)
 BLURRED_MIN_SIDE_PX = 12.0
 BLURRED_RATIO_SHARE = 5 / 6
+#: ...except in the 3x3 set (ids fewer than BLURRED_MIN_DISTANCE cells apart), where it runs only
+#: in photos shown blurred and holds its reads to BLURRED_CLEARANCE of their bar: there the floor
+#: is this many pixels a cell (the marker's, border included: 9 px for a 3x3 print, the strata
+#: bench's smallest). With the 12 px floor the blurred 9-12 px prints were most of the bench's
+#: misses (3x3 seeds 1-5: 628 missed of 901, of 916 misses in all); from 9 px, on OpenCV 5.1,
+#: 34 / 31 / 32 / 33 / 30 more markers on seeds 1-5 (9-13 px; one 11 px print lost on seed 1),
+#: the same false reads, on the photos without markers too (the search needs blur shown there);
+#: 7-8 % more time on the dense photos (paired runs)
+SHOWN_BLURRED_MIN_CELL_PX = 1.8
 #: in the 3x3 set (ids fewer than BLURRED_MIN_DISTANCE cells apart) a read of the blurrier search
 #: must fit within this share of its misfit bar (see BLURRED_MIN_DISTANCE for the figures): of the
 #: 158 reads it added on the strata bench without it (3x3 seeds 1-5, full and ragged shade, 4.8),
@@ -248,10 +257,10 @@ def search_square(gray: np.ndarray, square: np.ndarray, detector: "Detector",
 def search_blurred(gray: np.ndarray, square: np.ndarray, detector: "Detector",
                    image: str = "") -> Optional[MarkerDetection]:
     """The blurrier search alone (step 4 of the module text) at a black ``square`` (4 corners,
-    any order round), or None; on squares of :data:`BLURRED_MIN_SIDE_PX` and more. Which photos
+    any order round), or None; on squares of :func:`blurred_min_side` and more. Which photos
     it runs in is the caller's to judge (:func:`blur_must_show`)."""
     square = clockwise(np.asarray(square, dtype=np.float64).reshape(4, 2))
-    if not (mean_side(square) >= BLURRED_MIN_SIDE_PX and blurred_search_runs(detector)):
+    if not (mean_side(square) >= blurred_min_side(detector) and blurred_search_runs(detector)):
         return None
     ratio = detector.config.template_search_ratio * BLURRED_RATIO_SHARE
     clearance = BLURRED_CLEARANCE if blur_must_show(detector) else 1.0
@@ -280,6 +289,15 @@ def blurred_search_runs(detector: "Detector") -> bool:
     and a runner-up to beat."""
     dictionary = detector.config.dictionary
     return bool(detector.config.template_search_ratio and len(hypotheses(dictionary, detector.border_bits)) >= 2)
+
+
+def blurred_min_side(detector: "Detector") -> float:
+    """The smallest square (side, px) the blurrier search takes with ``detector``'s set:
+    :data:`BLURRED_MIN_SIDE_PX`, or where the blur must show (:func:`blur_must_show`)
+    :data:`SHOWN_BLURRED_MIN_CELL_PX` a cell."""
+    if not blur_must_show(detector):
+        return BLURRED_MIN_SIDE_PX
+    return SHOWN_BLURRED_MIN_CELL_PX * len(detector.expected_cells(0))
 
 
 def blur_must_show(detector: "Detector") -> bool:

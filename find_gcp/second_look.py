@@ -95,7 +95,7 @@ from .deep_shade import EdgeTile, dark_regions, shade_edges, stretched
 from .detect import clockwise, mean_side
 from .opencv_cells import Doubtful
 from .refine import LARGE_SHADOW_SIDE_PX
-from .search import BLURRED_MIN_SIDE_PX, blurred_search_runs, likeliest_square, search_blurred, search_outline, search_square
+from .search import blurred_min_side, blurred_search_runs, likeliest_square, search_blurred, search_outline, search_square
 from .types import MarkerDetection
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -125,7 +125,7 @@ SQUARE_SEARCH_MAX_PX = 16.0
 #: candidate quads tried per blob
 MAX_QUADS_PER_BLOB = 6
 #: ... and of a blob none of whose quads reads, the first this many with sides the blurrier
-#: search takes (``search.BLURRED_MIN_SIDE_PX`` up to SQUARE_SEARCH_MAX_PX) are the black
+#: search takes (``search.blurred_min_side`` up to SQUARE_SEARCH_MAX_PX) are the black
 #: square's candidates for it; the one some id fits best is searched
 #: (``search.likeliest_square``). A blurred 12-16 px 4x4 print that OpenCV does not outline is
 #: often a blob with a light hole: of the 74 such prints seed 1 of the strata bench
@@ -844,6 +844,7 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
     unread = []  # small black squares OpenCV or the blob pass outlined that no threshold reads: searched last
     blurred = blurred_search and blurred_search_runs(detector)
     square_max = SQUARE_SEARCH_MAX_PX if blurred else 0.0
+    smallest = blurred_min_side(detector)  # the smallest square the blurrier search takes
     for quad, read in zip(quads, read_quads(gray, quads, dictionary, border_bits)):
         if read is not None and not known.near(quad):
             accept(*read)
@@ -866,7 +867,7 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
             continue
         misread.extend(q for q, read in zip(qs, outline_reads) if read is None)
         if all(read is None for read in outline_reads):  # searched last, as OpenCV's unread squares
-            searched = [q for q in qs[:BLOB_SQUARES] if BLURRED_MIN_SIDE_PX <= mean_side(q) < square_max]
+            searched = [q for q in qs[:BLOB_SQUARES] if smallest <= mean_side(q) < square_max]
             square = likeliest_square(gray, searched, detector)
             if square is not None:
                 unread.append(square)

@@ -121,13 +121,15 @@ def test_large_prints_out_of_focus_are_read_and_placed_in_their_blur(dictionary,
              for side_m, blur_sigma, seed in ((0.5, 3.5, 0), (0.8, 5.0, 1), (0.5, 2.5, 1))}
     fitted, usual = detect.BLUR_RETRY_STEP, float("inf")
     place = detect.BLUR_PLACE_STEP
+    floors = search.BLURRED_MIN_SIDE_PX, search.SHOWN_BLURRED_MIN_CELL_PX
     found, rms = {}, {}
     for retry in (fitted, usual):
         monkeypatch.setattr(detect, "BLUR_RETRY_STEP", retry)
         monkeypatch.setattr(detect, "BLUR_PLACE_STEP", place if retry == fitted else usual)
         # without the blur fitted, the blurrier template search (1.2 px) is off too: these photos
         # show their blur, and alone it reads some of the prints blurred by 3.5 px
-        monkeypatch.setattr(search, "BLURRED_MIN_SIDE_PX", 12.0 if retry == fitted else float("inf"))
+        monkeypatch.setattr(search, "BLURRED_MIN_SIDE_PX", floors[0] if retry == fitted else usual)
+        monkeypatch.setattr(search, "SHOWN_BLURRED_MIN_CELL_PX", floors[1] if retry == fitted else usual)
         for blur_sigma, view in views.items():
             truth = {m.marker_id: m for m in view.visible_markers()}
             assert len(truth) >= 6

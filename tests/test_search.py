@@ -225,13 +225,16 @@ def test_squares_too_small_to_show_a_pattern_are_not_searched(monkeypatch):
     # Find-GCP's 24 MP sample photo: id 9 of the 3x3 set read in 6 px of lettering on a poster
     calls = []
     real = search._search
-    monkeypatch.setattr(search, "_search", lambda *a, **kw: calls.append(search.mean_side(a[1])) or real(*a, **kw))
+    monkeypatch.setattr(search, "_search",
+                        lambda *a, **kw: calls.append((round(search.mean_side(a[1]), 1), a[4])) or real(*a, **kw))
     gray = np.full((100, 100), 128, np.uint8)
     drone = Detector(build_config(dictionary=99))
     for side in (6.0, 6.9, 7.1, 10.0):  # a 3x3 print is 5 cells across: 1.4 px a cell is 7 px
         square = 50 + np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], float) * side / 2
         search.search_square(gray, square, drone)
-    assert [round(s, 1) for s in calls] == [7.1, 10.0]
+    # and the blurrier search, where asked for, from 9 px (1.8 px a cell in the 3x3 set)
+    usual, blurrier = search.PHOTO_BLUR_PX, search.BLURRED_PX
+    assert calls == [(7.1, usual), (10.0, usual), (10.0, blurrier)], calls
 
 
 def test_a_search_read_whose_cells_show_no_pattern_is_not_kept(burnt, monkeypatch):
@@ -352,3 +355,19 @@ def test_in_the_3x3_set_a_read_of_the_blurrier_search_must_clear_half_its_bar(bl
     assert false_reads() == 0
     monkeypatch.setattr(search, "BLURRED_CLEARANCE", 1.0)
     assert false_reads() >= 1  # 1 on OpenCV 5.1 (and one more that a true read of its id outranks)
+
+
+def test_in_the_3x3_set_the_blurrier_search_reads_blurred_prints_from_9_px(monkeypatch):
+    # where the blur must show and the reads clear half their bar, the floor is 1.8 px a cell (a
+    # 3x3 print of 9 px), not DICT_4X4_100's 12 px: blurred 9-12 px prints were most of the strata
+    # bench's misses, and the search reads them as their own ids, at their places
+    drone = Detector(build_config(dictionary=99))
+    assert search.blurred_min_side(drone) == 9.0
+    assert search.blurred_min_side(Detector(build_config(dictionary="DICT_4X4_100"))) == 12.0
+    scenes = [_scene(seed, n_markers=6, side_px=[(24, 30), (9, 12), (9, 12)], blur_sigma=1.2, lookalikes=10)
+              for seed in range(8)]
+    with_it = [drone.detect(gray).detections for gray, _ in scenes]
+    monkeypatch.setattr(search, "SHOWN_BLURRED_MIN_CELL_PX", 12.0 / 5)  # the floor as it was
+    without = [drone.detect(gray).detections for gray, _ in scenes]
+    # of 48 markers (16 of 24-30 px): 18 -> 43 on OpenCV 5.1, 19 -> 43 on 4.8
+    assert _added_reads(scenes, with_it, without, "the blurrier search") >= 10
