@@ -35,9 +35,9 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
    is measured in the tile's light (:func:`measured_in_tile`): across a band or an edge of
    full shade ECC runs off in the photo from every start;
 2. dark blobs that hold light holes (a marker's white cells) are found in one more threshold
-   of the photo (:func:`marker_blobs`), whatever their outline; their outlines' long straight
-   runs give candidate quads (:func:`outline_quads`), which are read the same way. Large prints
-   need less contrast there (:data:`MIN_SHADED_CONTRAST`): a grey print in the shade;
+   of the photo (:func:`find_gcp.outlines.marker_blobs`), whatever their outline; their outlines' long straight
+   runs give candidate quads (:func:`find_gcp.outlines.outline_quads`), which are read the same way. Large prints
+   need less contrast there (``outlines.MIN_SHADED_CONTRAST``): a grey print in the shade;
 3. the small regions where ink meets paper and no marker has been found yet are cut out,
    upsampled 2x, packed into one mosaic and read by OpenCV's own detector
    (:func:`upsampled_reads`): a 9-16 px marker whose polygon did not come out as a quad at
@@ -49,7 +49,7 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
    ids. Over 320 photos without markers (614 MP, 3x3) OpenCV 4.8's reads there had made 3 false
    ids that 5.1 did not, each on such a cell, two of them where the cell read light made
    another id;
-4. in the regions still without a marker, the paper itself is outlined (:func:`paper_quads`):
+4. in the regions still without a marker, the paper itself is outlined (:func:`find_gcp.outlines.paper_quads`):
    a stone lying across a white print's quiet zone joins the black square to the ground, which
    the blob pass's threshold calls dark next to the bright paper, so no blob ends at the quiet
    zone; the light blob of the paper still spans it, and its convex hull, simplified to 4
@@ -94,6 +94,8 @@ from .cells import frame_light, frame_values, sample_cells_of
 from .deep_shade import EdgeTile, dark_regions, shade_edges, stretched
 from .detect import clockwise, mean_side
 from .opencv_cells import Doubtful
+from .outlines import (BLOB_MIN_PX, Box, around_ink, box_span, halved, ink_box, marker_blobs, outline_quads,
+                       paper_quads, print_regions, unexplained)
 from .refine import LARGE_SHADOW_SIDE_PX
 from .search import blurred_min_side, blurred_search_runs, likeliest_square, search_blurred, search_outline, search_square
 from .types import MarkerDetection
@@ -211,8 +213,6 @@ GROW_MAX_SIDE_PX = 24.0
 
 
 Read = Tuple[np.ndarray, int]
-#: (c0, r0, c1, r1) of a region of the photo, full-resolution pixels
-Box = Tuple[int, int, int, int]
 
 
 def read_quad(gray: np.ndarray, quad: np.ndarray, dictionary: str, border_bits: int) -> Optional[Read]:
@@ -342,277 +342,6 @@ def _tried(marker_id: int, quad: np.ndarray, failed: Sequence[Tuple[int, np.ndar
     return False
 
 
-#: adaptive threshold window (px) and constant (grey levels below the local mean) of the blob
-#: pass: small enough that ground next to a print stays light, so a marker's blob ends at its
-#: quiet zone or at whatever lies on it
-BLOB_WINDOW_PX = 15
-BLOB_CONSTANT = 15
-#: blob bounding boxes considered, pixels (a marker with a stone on it is up to ~2x its side)
-BLOB_MIN_PX, BLOB_MAX_PX = 7, 150
-#: blobs smaller than this (half-resolution pixels) are left to the full-resolution pass
-HALF_MIN_PX = 12
-#: ... and blobs smaller than this (quarter-resolution pixels) to the half-resolution pass. The
-#: quarter-resolution pass is for prints of 40 px and more: the half-resolution window then lies
-#: inside the black square, so only its rim reads dark, and a stone touching the rim breaks it
-#: open; no blob holds a hole. On the strata bench (3 seeds, OpenCV 5.1) 5, 4 and 2 more markers
-#: of 39-56 px with a stone on their quiet zone, none lost, no false read (the same at 7 and 13).
-#: Each coarser pass (1/8, 1/16, ... while the photo spans this at that scale) does the
-#: quarter-resolution pass's job at twice its scale: blobs of QUARTER_MIN_PX up to
-#: BLOB_MAX_PX / 4 of its own pixels (:func:`_coarse_passes`)
-QUARTER_MIN_PX = 10
-#: neighbourhood (half-resolution pixels) of the ink-meets-paper test that picks the regions of
-#: the full-resolution pass (the test itself is the blobs': MIN_SHADED_CONTRAST, MAX_INK_RATIO)
-REGION_KERNEL = 7
-#: a hole must span at least this fraction of its blob (a 3x3 marker's cell is 1/5 of its side,
-#: and a stone can double the blob)
-HOLE_FRACTION = 0.08
-#: a blob's area over its convex hull's: a marker with a stone on it is still mostly convex
-MIN_SOLIDITY = 0.5
-#: a blob's box must hold ink and paper: its 5th and 90th percentiles at least this many grey
-#: levels apart, and the 5th at most this fraction of the 90th (black print reflects a fifth of
-#: what even a grey print does, in sun or shade alike; dark ground patches reflect half)...
-MIN_BLOB_CONTRAST = 45
-MAX_INK_RATIO = 0.35
-#: ...or, in the half- and quarter-resolution passes (prints of about 24 px and more), this
-#: many, which is also what the regions ask where ink meets paper (:func:`_print_regions`): in
-#: a shadow taking half the light a grey print's paper is 30-40 grey levels above its black, so
-#: at 45 a large grey print in the shade whose quad a stone on the quiet zone broke had no
-#: second look at all. On the strata bench (3x3 seeds 1-5, OpenCV 5.1) 9 more markers, false
-#: reads unchanged (seeds 1-3 the same at 25). At full resolution the floor stays: a blob there is
-#: the size of a small look-alike, and at 30 one more blob's square read as a false id in the
-#: blurrier search (DICT_4X4_100 seed 1)
-MIN_SHADED_CONTRAST = 30
-
-
-def marker_blobs(gray: np.ndarray, known: Sequence[np.ndarray] = (), half: Optional[np.ndarray] = None,
-                 regions: Optional[Sequence[Box]] = None) -> List[np.ndarray]:
-    """Outlines (contours, full-resolution pixels) of dark blobs that hold light holes: markers,
-    whole or merged with whatever touches them (a stone on the quiet zone), found without any
-    quad test.
-
-    The photo is thresholded (adaptive, :data:`BLOB_WINDOW_PX`) in the regions where ink meets
-    paper (:func:`_print_regions`), at full resolution, at half resolution (where the
-    window spans twice the ground, for markers whose cells are wider than a full-resolution
-    window) and, in regions large enough, at quarter resolution (:data:`QUARTER_MIN_PX`) and
-    coarser (:func:`_coarse_passes`); contours are traced with their holes (``RETR_CCOMP``). A
-    marker's white cells are holes of its dark blob, a sizeable fraction of the blob; ground
-    texture rarely has such holes at a marker's scale, so only a few blobs reach Python.
-
-    ``known`` are the corners of markers found already: a region that holds nothing but one of
-    them and its quiet zone (:func:`_unexplained`) is not thresholded again. ``half`` (the photo
-    at half resolution) and ``regions`` (:func:`_print_regions`) are computed when not given.
-    """
-    if min(gray.shape) < BLOB_MIN_PX:  # no marker fits (and a 1-pixel photo has no half)
-        return []
-    half = half if half is not None else _half(gray)
-    regions = regions if regions is not None else _print_regions(half)
-    coarser = _coarse_passes(half)
-    outlines = []
-    for c0, r0, c1, r1 in _unexplained(regions, known):
-        for outline in _blobs(gray[r0:r1, c0:c1], 1.0, BLOB_MIN_PX, BLOB_MAX_PX):
-            outlines.append(outline + (c0, r0))
-        span = _span(_ink_box((c0, r0, c1, r1), gray.shape))
-        for scale, small, min_px, max_px in coarser:
-            if span < scale * min_px - COARSE_SLACK_PX:
-                break  # no blob of this pass, nor of a coarser one, fits
-            x0, y0 = c0 // scale, r0 // scale
-            crop = small[y0:(r1 + scale - 1) // scale, x0:(c1 + scale - 1) // scale]
-            if 3 * min(crop.shape) < min_px:
-                # no blob of this pass fits (_blobs: at most 3 times as long as wide); a thin
-                # region along the photo's edge (the black border of an undistorted photo) may
-                # even lie in the last pixels, which a coarse level does not hold
-                continue
-            for outline in _blobs(crop, float(scale), min_px, max_px):
-                # a coarse pixel's centre is the middle of the scale x scale full-resolution pixels it averages
-                outlines.append((outline + (x0, y0)) * scale + (scale - 1) / 2)
-    return outlines
-
-
-#: a print region lying within this many sides of a found marker's centre (its quiet zone: 2
-#: cells of a 3x3 marker's 5 on each side), plus the region test's own reach
-#: (:data:`REGION_KERNEL` half-resolution pixels), on both axes, holds that marker and nothing
-#: else: another marker there would overlap its print. A quarter of the regions on the strata
-#: bench are such, with the same reads.
-EXPLAINED_REACH = 0.9
-
-
-#: a dark blob may reach this far (pixels) past the ink its region was drawn around (dark ground
-#: next to the print), in the size tests of the half- and quarter-resolution passes
-COARSE_SLACK_PX = 8
-
-
-def _ink_box(box: Box, shape: Tuple[int, int]) -> Box:
-    """The box of the ink a print region was drawn around: ``box`` without the padding of
-    :func:`_print_regions` (where the photo's edge clipped that padding, none is taken off)."""
-    pad = REGION_PAD
-    height, width = shape
-    return (box[0] + (pad if box[0] > 0 else 0), box[1] + (pad if box[1] > 0 else 0),
-            box[2] - (pad if box[2] < width else 0), box[3] - (pad if box[3] < height else 0))
-
-
-def _span(box: Box) -> int:
-    return max(box[2] - box[0], box[3] - box[1])
-
-
-def _half(gray: np.ndarray) -> np.ndarray:
-    return cv2.resize(gray, (gray.shape[1] // 2, gray.shape[0] // 2), interpolation=cv2.INTER_AREA)
-
-
-def _coarse_passes(half: np.ndarray) -> List[Tuple[int, np.ndarray, float, float]]:
-    """(scale, the photo at 1 / scale, smallest and largest blob in its pixels) of the blob
-    passes coarser than full resolution: half resolution (:data:`HALF_MIN_PX` up to
-    :data:`BLOB_MAX_PX` of full-resolution pixels), then quarter, eighth, ... resolution while
-    the photo spans :data:`QUARTER_MIN_PX` there, each taking blobs of the same size in
-    its own pixels: a print twice as large is the same blob one level coarser. On the strata
-    bench's scenes with 60-250 px prints (3x3, OpenCV 5.1, ``--sides 60-100,100-160,160-250``)
-    passes up to quarter resolution alone found 159 of 171 markers on 35 photos of seed 7 (all 12
-    missed had a stone on the quiet zone, 10 of them were over 120 px), and these 168; 272 ->
-    290 of 295 on 56 photos of seed 8; no false read in either. On the default bench's saved
-    scenes the same reads, one more on 3x3 seed 1."""
-    passes = [(2, half, float(HALF_MIN_PX), BLOB_MAX_PX / 2.0)]
-    scale, small = 2, half
-    while min(small.shape) >= 2 * QUARTER_MIN_PX:  # the next level spans a smallest blob
-        scale, small = 2 * scale, _half(small)
-        passes.append((scale, small, float(QUARTER_MIN_PX), BLOB_MAX_PX / 4.0))
-    return passes
-
-
-def _unexplained(regions: Sequence[Box], known: Sequence[np.ndarray]) -> List[Box]:
-    """The print regions (c0, r0, c1, r1, padded by :func:`_print_regions`) that do not lie around
-    one marker of ``known`` already (:data:`EXPLAINED_REACH`), all tested at once."""
-    found = _Known(known)
-    if not len(regions) or not len(found.quads):
-        return list(regions)
-    boxes = np.asarray(regions, dtype=np.float64)
-    lo, hi = boxes[:, None, :2] + REGION_PAD, boxes[:, None, 2:] - REGION_PAD  # (regions, 1, 2)
-    centres = found.centres[None]  # (1, markers, 2)
-    reach = (EXPLAINED_REACH * found.sides + REGION_KERNEL + 2)[None, :, None]
-    explained = np.any(np.all((centres - reach <= lo) & (hi <= centres + reach), axis=2), axis=1)
-    return [box for box, inside in zip(regions, explained.tolist()) if not inside]
-
-
-def _around_ink(box: Box, shape: Tuple[int, int], margin: int) -> Box:
-    """The ink a print region was drawn around (:func:`_ink_box`) with ``margin`` pixels of
-    ground, clipped to the photo."""
-    ink = _ink_box(box, shape)
-    height, width = shape
-    return max(ink[0] - margin, 0), max(ink[1] - margin, 0), min(ink[2] + margin, width), min(ink[3] + margin, height)
-
-
-#: padding (full-resolution pixels) :func:`_print_regions` adds around the ink of each region:
-#: the blob pass's threshold window and a little
-REGION_PAD = BLOB_WINDOW_PX + 4
-
-
-def _print_regions(half: np.ndarray) -> List[Box]:
-    """Full-resolution boxes (c0, r0, c1, r1) around every place where ink meets paper, found at
-    half resolution: the neighbourhood's darkest pixel is at most :data:`MAX_INK_RATIO` of its
-    brightest, and they are :data:`MIN_SHADED_CONTRAST` apart. Most ground has neither, so the
-    blob passes run on a small part of a survey photo (on 20 MP photos the half-resolution pass
-    over the whole photo cost a third of OpenCV's detection)."""
-    kernel = np.ones((REGION_KERNEL, REGION_KERNEL), np.uint8)
-    lo, hi = cv2.erode(half, kernel), cv2.dilate(half, kernel)
-    # OpenCV's own element-wise operations: numpy's would cost more than the pass they save
-    contrast = cv2.compare(cv2.subtract(hi, lo), MIN_SHADED_CONTRAST, cv2.CMP_GE)
-    ink = cv2.compare(lo, cv2.convertScaleAbs(hi, alpha=MAX_INK_RATIO), cv2.CMP_LE)
-    contours, _ = cv2.findContours(cv2.bitwise_and(contrast, ink), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    height, width = 2 * half.shape[0], 2 * half.shape[1]
-    pad = REGION_PAD
-    boxes = []
-    for x, y, w, h in (cv2.boundingRect(c) for c in contours):
-        if max(w, h) * 2 < BLOB_MIN_PX:
-            continue
-        boxes.append((max(2 * x - pad, 0), max(2 * y - pad, 0), min(2 * (x + w) + pad, width), min(2 * (y + h) + pad, height)))
-    return boxes
-
-
-def _blobs(gray: np.ndarray, scale: float, min_px: float, max_px: float) -> List[np.ndarray]:
-    """:func:`marker_blobs` at one resolution (1 / ``scale``), of blobs whose bounding box spans
-    ``min_px`` to ``max_px`` of its pixels; outlines in those pixels."""
-    dark = cv2.adaptiveThreshold(gray, 1, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY_INV, BLOB_WINDOW_PX,
-                                 BLOB_CONSTANT)
-    contours, hierarchy = cv2.findContours(dark, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
-    if hierarchy is None:
-        return []
-    parent = hierarchy.reshape(-1, 4)[:, 3]
-    holes = np.flatnonzero(parent >= 0)
-    # blobs with holes, of a plausible size, then the biggest hole of each
-    candidates = {}
-    for owner in np.unique(parent[holes]).tolist():
-        x, y, w, h = cv2.boundingRect(contours[owner])
-        size = max(w, h)
-        if min_px <= size <= max_px and size <= 3 * min(w, h):
-            candidates[owner] = (x, y, w, h)
-    biggest: dict = {}
-    is_candidate = np.zeros(len(contours), dtype=bool)
-    is_candidate[list(candidates)] = True
-    for hole in holes[is_candidate[parent[holes]]].tolist():
-        _, _, w, h = cv2.boundingRect(contours[hole])
-        owner = int(parent[hole])
-        biggest[owner] = max(biggest.get(owner, 0), w, h)
-    kept = []
-    for owner, hole in biggest.items():
-        outer = contours[owner]
-        x, y, w, h = candidates[owner]
-        if hole < HOLE_FRACTION * max(w, h):
-            continue
-        hull = cv2.contourArea(cv2.convexHull(outer))
-        if hull <= 0 or cv2.contourArea(outer) < MIN_SOLIDITY * hull:
-            continue
-        box = gray[y:y + h, x:x + w].reshape(-1)
-        k5, k90 = (box.size - 1) * 5 // 100, (box.size - 1) * 90 // 100
-        ink, paper = (float(v) for v in np.partition(box, (k5, k90))[[k5, k90]])
-        if paper - ink < (MIN_BLOB_CONTRAST if scale == 1 else MIN_SHADED_CONTRAST) or ink > MAX_INK_RATIO * paper:
-            continue
-        kept.append(outer.reshape(-1, 2).astype(np.float64))
-    return kept
-
-
-def outline_quads(outline: np.ndarray) -> List[np.ndarray]:
-    """Candidate marker quads in a blob's outline, most likely first.
-
-    A clean outline simplifies to 4 corners. A marker merged with a stone does not, or only by
-    cutting through the stone, but most of its sides stay straight: each corner between two
-    long straight runs of the outline, at a plausible angle, spans a parallelogram with the
-    runs' far ends (and one with both runs as long as the longer, for a run shortened by the
-    stone). Alignment then makes the read exact, masking the stone.
-    """
-    contour = outline.astype(np.float32).reshape(-1, 1, 2)
-    perimeter = cv2.arcLength(contour, True)
-    quads: List[np.ndarray] = []
-    coarse = cv2.approxPolyDP(contour, 0.04 * perimeter, True).reshape(-1, 2).astype(np.float64)
-    if len(coarse) == 4 and cv2.isContourConvex(coarse.astype(np.float32).reshape(-1, 1, 2)):
-        quads.append(coarse)
-    fine = cv2.approxPolyDP(contour, max(1.0, 0.015 * perimeter), True).reshape(-1, 2).astype(np.float64)
-    m = len(fine)
-    if m < 4:
-        return quads
-    lengths = np.linalg.norm(np.roll(fine, -1, axis=0) - fine, axis=1)
-    runs = [i for i in range(m) if lengths[i] >= 0.45 * lengths.max()]  # edge i: fine[i] -> fine[i+1]
-    corners = []
-    for a, b in zip(runs, runs[1:] + runs[:1]):
-        if a == b:
-            continue
-        p0, p1 = fine[a], fine[(a + 1) % m]  # run a ends near the corner
-        q0, q1 = fine[b], fine[(b + 1) % m]  # run b starts near it
-        u, v = p1 - p0, q1 - q0
-        denom = u[0] * v[1] - u[1] * v[0]
-        cos = float(u @ v / (np.linalg.norm(u) * np.linalg.norm(v)))
-        if abs(denom) < 1e-9 or abs(cos) > 0.5:
-            continue
-        t = ((q0 - p0)[0] * v[1] - (q0 - p0)[1] * v[0]) / denom
-        x = p0 + t * u  # where the two runs' lines cross
-        la, lb = np.linalg.norm(p0 - x), np.linalg.norm(q1 - x)
-        if min(la, lb) <= 0 or max(la, lb) > 2.0 * min(la, lb):
-            continue
-        da, db = (p0 - x) / la, (q1 - x) / lb
-        corners.append((la + lb, x, da, db, la, lb))
-    for _, x, da, db, la, lb in sorted(corners, key=lambda c: -c[0]):
-        for sa, sb in {(la, lb), (max(la, lb), max(la, lb))}:
-            quads.append(np.array([x + sa * da, x, x + sb * db, x + sa * da + sb * db]))
-    return quads
-
-
 #: the upsampled pass: print regions whose ink spans this many pixels (before the region test's
 #: own padding) are read again by OpenCV at :data:`UPSAMPLE` x. Smaller regions hold specks,
 #: larger ones markers OpenCV reads at full resolution: on the strata bench (seed 1, OpenCV
@@ -638,15 +367,15 @@ def upsampled_reads(gray: np.ndarray, detector: "Detector", regions: Sequence[Bo
     OpenCV traces a marker of 9-16 px as a contour of a few dozen pixels, and its polygon
     approximation often does not come out as 4 corners, or its cells are sampled from 2-3
     pixels; upsampled, the same marker is a clean quad. The regions
-    (:data:`UPSAMPLE_REGION_PX`, :func:`_unexplained` by the ``known`` markers) are cut out with
+    (:data:`UPSAMPLE_REGION_PX`, :func:`find_gcp.outlines.unexplained` by the ``known`` markers) are cut out with
     :data:`UPSAMPLE_MARGIN_PX` of ground, upsampled and packed into one mosaic, so that the
     first pass's OpenCV detector (``detector.aruco_reads``, same settings) runs once.
     """
     lo, hi = UPSAMPLE_REGION_PX
     tiles = []
-    for box in _unexplained(regions, known):
-        if lo <= _span(_ink_box(box, gray.shape)) < hi:
-            c0, r0, c1, r1 = _around_ink(box, gray.shape, UPSAMPLE_MARGIN_PX)
+    for box in unexplained(regions, known):
+        if lo <= box_span(ink_box(box, gray.shape)) < hi:
+            c0, r0, c1, r1 = around_ink(box, gray.shape, UPSAMPLE_MARGIN_PX)
             up = cv2.resize(gray[r0:r1, c0:c1], None, fx=UPSAMPLE, fy=UPSAMPLE, interpolation=cv2.INTER_CUBIC)
             tiles.append(((c0, r0), cv2.copyMakeBorder(up, *(TILE_BORDER,) * 4, cv2.BORDER_REPLICATE)))
     if not tiles:
@@ -751,48 +480,6 @@ def measured_in_tile(detector: "Detector", edges: Sequence[EdgeTile], quad: np.n
                                centre=(d.centre[0] + origin[0], d.centre[1] + origin[1]))
 
 
-#: the paper pass: adaptive threshold window (px) and how far above the local mean (grey
-#: levels) a pixel must be to count as paper. On the strata bench (OpenCV 5.1) windows of 11
-#: and 15 px read the same strongly burnt white markers within 2 per seed (3 seeds), 11 from
-#: fewer quads (1674 against 2351 on seed 1); a constant of 8 read one more there, and one more
-#: false id of the survey's, from twice the quads; 22 read two fewer
-PAPER_WINDOW_PX = 11
-PAPER_CONSTANT = 15
-#: sides (px) of the paper blobs outlined: a 3x3 marker of 9 px with a 1-cell quiet zone spans
-#: 12 px, and the blob pass's bound is kept at the top
-PAPER_MIN_PX, PAPER_MAX_PX = 12, BLOB_MAX_PX
-#: ground kept around a region's ink for the paper pass, pixels: the ink box holds the paper
-#: next to the ink already (the region test's reach). Of the 79 markers the pass found on the
-#: strata bench (3 seeds) with the blob pass's padding of 19 px, 5 were lost at 8 px, 1 at 12
-#: and none at 16 (4 of seed 1's 22 at 4 px); 12 thresholds two thirds of the pixels 19 does
-PAPER_PAD_PX = 12
-
-
-def paper_quads(gray: np.ndarray, regions: Sequence[Box],
-                known: Sequence[np.ndarray] = ()) -> List[np.ndarray]:
-    """Outlines (4 corners, full-resolution pixels) of the paper of prints: in each print region
-    not explained by a ``known`` marker (:func:`_unexplained`), the light blobs of an adaptive threshold
-    (:data:`PAPER_WINDOW_PX`, :data:`PAPER_CONSTANT`) whose convex hull simplifies to 4 convex
-    corners. A stone on the quiet zone cuts into the paper's blob, not into its hull."""
-    quads = []
-    for box in _unexplained(regions, known):
-        c0, r0, c1, r1 = _around_ink(box, gray.shape, PAPER_PAD_PX)
-        light = cv2.adaptiveThreshold(gray[r0:r1, c0:c1], 1, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY,
-                                      PAPER_WINDOW_PX, -PAPER_CONSTANT)
-        contours, _ = cv2.findContours(light, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-        for contour in contours:
-            _, _, w, h = cv2.boundingRect(contour)
-            if not (PAPER_MIN_PX <= max(w, h) <= PAPER_MAX_PX and max(w, h) <= 2 * min(w, h)):
-                continue
-            hull = cv2.convexHull(contour)
-            if cv2.contourArea(hull) < 0.25 * w * h:  # a turned square covers half its box, a sliver less
-                continue
-            corners = cv2.approxPolyDP(hull, 0.04 * cv2.arcLength(hull, True), True)
-            if len(corners) == 4 and cv2.isContourConvex(corners):
-                quads.append(corners.reshape(4, 2).astype(np.float64) + (c0, r0))
-    return quads
-
-
 def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDetection],
                rejected: Sequence[np.ndarray], image: str = "",
                dropped: Sequence[np.ndarray] = (), blurred_search: bool = True) -> List[MarkerDetection]:
@@ -813,7 +500,7 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
     # quads read as a wrong id or as none: read again in a shadow's light, last
     misread: List[np.ndarray] = [np.asarray(q, dtype=np.float64) for q in dropped]
     dictionary, border_bits = detector.config.dictionary, detector.border_bits
-    half = _half(gray) if min(gray.shape) >= BLOB_MIN_PX else None  # no marker fits (and a 1-pixel photo has no half)
+    half = halved(gray) if min(gray.shape) >= BLOB_MIN_PX else None  # no marker fits (and a 1-pixel photo has no half)
     edges = shade_edges(gray, half)  # a read that does not hold up in the photo is measured in their light
 
     def accept(quad: np.ndarray, marker_id: int, in_frame_light: bool = False) -> bool:
@@ -857,7 +544,7 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
             accept(quad, marker_id, in_frame_light=True)
     if half is None:
         return new
-    regions = _print_regions(half)
+    regions = print_regions(half)
     outlines = [o for o in marker_blobs(gray, known.quads, half, regions) if not known.near(o)]
     per_outline = [[q for q in outline_quads(o)[:MAX_QUADS_PER_BLOB] if mean_side(q) >= MIN_SIDE_PX] for o in outlines]
     reads = iter(read_quads(gray, [q for qs in per_outline for q in qs], dictionary, border_bits))
@@ -896,7 +583,7 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
     # a blurred print whose paper did not outline (find_gcp.search.search_blurred), where ink meets
     # paper and no marker was found: on a 20 MP survey photo the squares OpenCV rejected are in
     # texture, and none is searched
-    boxes = np.asarray(_unexplained(regions, known.quads) if unread else [], dtype=np.float64).reshape(-1, 4)
+    boxes = np.asarray(unexplained(regions, known.quads) if unread else [], dtype=np.float64).reshape(-1, 4)
     for quad in unread:
         c, r = quad.mean(axis=0)
         inside = (boxes[:, 0] <= c) & (c <= boxes[:, 2]) & (boxes[:, 1] <= r) & (r <= boxes[:, 3])

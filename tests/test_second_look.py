@@ -9,7 +9,7 @@ import pytest
 
 from find_gcp.detect import Detector, build_config
 from find_gcp.images import read_gray
-from find_gcp import cells, detect, refine, second_look
+from find_gcp import cells, detect, outlines, refine, second_look
 from find_gcp.second_look import _tried, read_quad, read_quads, reads_in_shadow
 from find_gcp.synthetic.effects import Effects, Shadow
 from find_gcp.synthetic.scene import render_marker_patch
@@ -204,12 +204,12 @@ def test_stones_on_the_quiet_zone_do_not_hide_markers():
 def test_grey_prints_in_the_shade_with_a_stone_on_the_quiet_zone_are_found(monkeypatch):
     # in the shade a grey print's paper is 30-40 grey levels above its black: the blob pass and
     # the regions it runs in once asked for 45, so a print whose quad the stone broke had no
-    # second look at all (second_look.MIN_SHADED_CONTRAST)
+    # second look at all (outlines.MIN_SHADED_CONTRAST)
     drone = Detector(build_config(dictionary=99))
     scenes = [_scene(seed, stones=True, big_stones=True, shade=0.5, side_px=(30, 50)) for seed in range(1, 7)]
     now = _right(drone, scenes)
     assert now >= 33, now  # 34 of 36 (half of them grey; OpenCV 5.1)
-    monkeypatch.setattr(second_look, "MIN_SHADED_CONTRAST", 45)
+    monkeypatch.setattr(outlines, "MIN_SHADED_CONTRAST", 45)
     assert _right(drone, scenes) <= now - 2  # 31
 
 
@@ -243,7 +243,7 @@ def test_large_prints_with_a_big_stone_on_the_quiet_zone_are_found_at_quarter_re
     drone = Detector(build_config(dictionary=99))
     scenes = [_scene(seed, stones=True, big_stones=True, side_px=(42, 58), blur_sigma=1.2) for seed in range(1, 13)]
     with_quarter = _right(drone, scenes)
-    monkeypatch.setattr(second_look, "QUARTER_MIN_PX", 10 ** 6)
+    monkeypatch.setattr(outlines, "QUARTER_MIN_PX", 10 ** 6)
     without = _right(drone, scenes)
     total = sum(len(view.visible_markers()) for _, view in scenes)
     assert with_quarter == total and without <= total - 3, (with_quarter, without, total)
@@ -252,14 +252,14 @@ def test_large_prints_with_a_big_stone_on_the_quiet_zone_are_found_at_quarter_re
 def test_prints_of_100_to_200_px_with_a_big_stone_on_the_quiet_zone_are_found_at_coarser_resolutions(monkeypatch):
     # a low flight's or a handheld photo's prints: a blob of the print with its stone spans
     # 200-400 px, past the quarter-resolution pass's largest blob (150 px); each halving of
-    # the photo takes blobs twice as large (second_look._coarse_passes)
+    # the photo takes blobs twice as large (outlines._coarse_passes)
     drone = Detector(build_config(dictionary=99))
     scenes = [_scene(seed, stones=True, big_stones=True, side_px=(100, 200), n_markers=2, at=[(-9.0, 0.0), (9.0, 0.0)],
                      blur_sigma=0.6 + 0.6 * (seed % 2)) for seed in range(1, 9)]
     assert all(len(view.visible_markers()) == 2 for _, view in scenes)
     with_pyramid = _right(drone, scenes)
-    passes = second_look._coarse_passes
-    monkeypatch.setattr(second_look, "_coarse_passes", lambda half: [p for p in passes(half) if p[0] <= 4])
+    passes = outlines._coarse_passes
+    monkeypatch.setattr(outlines, "_coarse_passes", lambda half: [p for p in passes(half) if p[0] <= 4])
     up_to_quarter = _right(drone, scenes)
     assert with_pyramid >= 15 and up_to_quarter <= 8, (with_pyramid, up_to_quarter)  # 15 and 3 of 16
 
@@ -271,8 +271,8 @@ def test_a_thin_region_along_the_photos_edge_is_left_to_the_levels_that_hold_it(
     rng = np.random.default_rng(0)
     gray = np.clip(rng.normal(140, 3, (900, 1200)), 0, 255).astype(np.uint8)
     gray[:, -10:] = 0
-    assert [scale for scale, *_ in second_look._coarse_passes(second_look._half(gray))] == [2, 4, 8, 16, 32, 64]
-    assert second_look.marker_blobs(gray) == []
+    assert [scale for scale, *_ in outlines._coarse_passes(outlines.halved(gray))] == [2, 4, 8, 16, 32, 64]
+    assert outlines.marker_blobs(gray) == []
     assert Detector(build_config(dictionary="DICT_4X4_100")).detect(gray).detections == ()
 
 
@@ -499,7 +499,7 @@ def test_upsampled_reads_map_back_to_the_photos_pixels():
     for seed in (10, 11, 12, 13):
         gray, view = _scene(seed, n_markers=6, side_px=(10, 14))
         truth = {m.marker_id: np.asarray(m.corners) for m in view.visible_markers()}
-        regions = second_look._print_regions(second_look._half(gray))
+        regions = outlines.print_regions(outlines.halved(gray))
         reads, _ = second_look.upsampled_reads(gray, detector, regions)
         assert sorted(marker_id for _, marker_id in reads) == sorted(truth)
         errors += [corners.mean(axis=0) - truth[marker_id].mean(axis=0) for corners, marker_id in reads]
