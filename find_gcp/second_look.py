@@ -113,16 +113,16 @@ MIN_GAP = 12.0
 BORDER_LIGHT = 1
 #: a second-look read must align with at most this residual (fraction of its contrast)
 MAX_FIT_RESIDUAL = 0.15
-#: quads OpenCV rejected that no threshold reads get the blurrier template search when their
-#: sides are under this (px; find_gcp.search.search_blurred, which runs on squares of 12 px and
-#: more, in the 3x3 set only in photos shown blurred). A blurred 12-16 px 4x4 print has cells of
-#: 2-2.7 px that no threshold separates, and a grey one on bright soil has no paper outline to
-#: search: of the 79 such prints seed 1 of the strata bench (DICT_4X4_100) missed, the search
-#: found 51 at their true squares, and 29 of those had no paper outline. Searched only inside
-#: print regions no marker explains. On seeds 1-3 (OpenCV 5.1): 4888 -> 4939 markers (12-16 px
-#: 919 -> 967), false reads 21 = 21; up to 24 px, 11 more markers for twice the searches; about
-#: 15 % more time on the dense 4x4 photos (paired runs varied from 7 to 22 %), none on 20 MP
-#: survey photos with 3 markers (no square searched there)
+#: quads OpenCV rejected that no threshold reads get the blurrier template search when their sides
+#: are under this (px; find_gcp.search.search_blurred, which runs on squares of 12 px and more, 9
+#: px in the 3x3 set and there only in photos shown blurred: ``search.blurred_min_side``). A
+#: blurred 12-16 px 4x4 print has cells of 2-2.7 px that no threshold separates, and a grey one on
+#: bright soil has no paper outline to search: of the 79 such prints seed 1 of the strata bench
+#: (DICT_4X4_100) missed, the search found 51 at their true squares, and 29 of those had no paper
+#: outline. Searched only inside print regions no marker explains. On seeds 1-3 (OpenCV 5.1): 4888
+#: -> 4939 markers (12-16 px 919 -> 967), false reads 21 = 21; up to 24 px, 11 more markers for
+#: twice the searches; about 15 % more time on the dense 4x4 photos (paired runs varied from 7 to
+#: 22 %), none on 20 MP survey photos with 3 markers (no square searched there)
 SQUARE_SEARCH_MAX_PX = 16.0
 #: candidate quads tried per blob
 MAX_QUADS_PER_BLOB = 6
