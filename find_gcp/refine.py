@@ -5,11 +5,13 @@ OpenCV's corners come from a polygon fitted to a thresholded contour, optionally
 inwards on burnt prints, because a corner is a poor feature: a few pixels, half of them blurred.
 Once the id is known, the whole marker is known: every cell edge, not only the four corners,
 says where it lies. So the marker's cell pattern, with a strip of its quiet zone, is rendered as
-a template (:mod:`find_gcp.template`) and aligned to the photo with a homography, maximising the
-enhanced correlation coefficient (Evangelidis & Psarakis 2008, ``cv2.findTransformECC``). ECC is
-invariant to brightness and contrast, so grey prints, shadow and burnt whites need no level
-estimates. A print whose cells span more than :data:`COARSEN_CELL_PX` photo pixels is aligned and
-judged in its crop shrunk to that many per cell.
+a template (:mod:`find_gcp.template`) and aligned to the photo with a homography (an affine map
+for prints under :data:`AFFINE_MAX_SIDE_PX`, whose perspective is a small fraction of a pixel),
+maximising the enhanced correlation coefficient (Evangelidis & Psarakis 2008,
+``cv2.findTransformECC``). ECC is invariant to brightness and contrast, so grey prints, shadow
+and burnt whites need no level estimates. A print whose cells span more than
+:data:`COARSEN_CELL_PX` photo pixels is aligned and judged in its crop shrunk to that many per
+cell.
 
 The fit is then measured photometrically: the photo, warped into the template's frame, is
 regressed on the template (``photo = black + contrast * template``, both allowed to vary
@@ -91,6 +93,19 @@ CLEAN_CORRELATION = 0.98
 MIN_CORRELATION = 0.7
 
 _CRITERIA = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 12, 1e-4)
+#: a print whose starting quad has sides under this (px) is aligned by an affine map, a larger one
+#: (and a small one the affine map does not align) by a homography. Across a small print the
+#: ground's perspective is a small fraction of a pixel (a print of s px seen t degrees off the
+#: vertical by a camera of f px focal length is foreshortened by about s sin t / f from one side
+#: to the other: 1 % at 16 px, 30 degrees and 800 px), and its few cell edges let the two more
+#: terms of a homography bend the quad to fit noise, blur and shadows. On the strata bench (3x3
+#: seeds 1 and 3, OpenCV 5.1, the markers both found) prints of 9-16 px came out with a median
+#: centre error of 0.014 px against 0.028 (nadir) and 0.023 against 0.027 (oblique); seeds 1-5
+#: found 43 more markers, and the same reads of survey ids on them and on photos without markers.
+#: Prints of 16-30 px seen obliquely need the homography: aligned affine up to 24 px, their
+#: median went 0.023 -> 0.036 px (nadir ones 0.020 -> 0.014), and aligned affine at every size,
+#: oblique ones of 30 px and more went 0.05 -> 0.18 px RMS
+AFFINE_MAX_SIDE_PX = 16.0
 
 
 @dataclass(frozen=True)
@@ -766,25 +781,54 @@ def _completed(quad: np.ndarray, k: int) -> np.ndarray:
     return out
 
 
+def _affine(quad: np.ndarray) -> bool:
+    """Whether a print at ``quad`` (crop pixels) is aligned by an affine map rather than a
+    homography: one with sides under :data:`AFFINE_MAX_SIDE_PX`."""
+    return float(np.mean(np.linalg.norm(quad - np.roll(quad, -1, axis=0), axis=1))) < AFFINE_MAX_SIDE_PX
+
+
+def _as_homography(W: np.ndarray) -> np.ndarray:
+    """ECC's warp, (2, 3) affine or (3, 3), as a (3, 3) float64 homography."""
+    W = np.asarray(W, dtype=np.float64)
+    return np.vstack([W, [0.0, 0.0, 1.0]]) if W.shape[0] == 2 else W
+
+
 def _run_ecc(template: np.ndarray, strip: np.ndarray, crop: np.ndarray, src: np.ndarray, start: np.ndarray,
              cell_px: float, design: Optional[Tuple[np.ndarray, np.ndarray]] = None,
              ) -> Optional[Tuple[np.ndarray, float, float, Optional[np.ndarray]]]:
     """Align from one starting quad: (warp template->crop, correlation, occluded fraction,
     template pixels kept), or None if ECC fails or its result is not trusted. ``design``: the
-    template's :func:`template_design`, when cached."""
-    W = cv2.getPerspectiveTransform(src.astype(np.float32), start.astype(np.float32)).astype(np.float32)
+    template's :func:`template_design`, when cached. A small print (:data:`AFFINE_MAX_SIDE_PX`) is
+    aligned by an affine map, and by a homography where that fails."""
+    if _affine(start):
+        run = _ecc_from(template, strip, crop, src, start, cell_px, design, affine=True)
+        if run is not None:
+            return run
+    return _ecc_from(template, strip, crop, src, start, cell_px, design, affine=False)
+
+
+def _ecc_from(template: np.ndarray, strip: np.ndarray, crop: np.ndarray, src: np.ndarray, start: np.ndarray,
+              cell_px: float, design: Optional[Tuple[np.ndarray, np.ndarray]], affine: bool,
+              ) -> Optional[Tuple[np.ndarray, float, float, Optional[np.ndarray]]]:
+    """:func:`_run_ecc` by an affine map or a homography."""
+    if affine:  # the affine map that carries the template's square nearest onto ``start`` (least squares)
+        W = np.linalg.lstsq(np.c_[src, np.ones(4)], start, rcond=None)[0].T.astype(np.float32)  # (2, 3)
+    else:
+        W = cv2.getPerspectiveTransform(src.astype(np.float32), start.astype(np.float32)).astype(np.float32)
+    motion = cv2.MOTION_AFFINE if affine else cv2.MOTION_HOMOGRAPHY
     mask = None
     correlation = math.nan
     occluded = 0.0
     for attempt in range(2):
         try:
-            correlation, W = cv2.findTransformECC(template, crop, W.copy(), cv2.MOTION_HOMOGRAPHY, _CRITERIA, mask, 1)
+            correlation, W = cv2.findTransformECC(template, crop, W.copy(), motion, _CRITERIA, mask, 1)
         except cv2.error as exc:  # did not converge, or the warp left the crop
             logger.debug("marker alignment failed: %s", str(exc).strip().splitlines()[-1])
             return None
         if attempt == 1 or correlation >= CLEAN_CORRELATION:
             break
-        fit = _photometric(crop, template, W.astype(np.float64), None, design=design)
+        H = _as_homography(W)
+        fit = _photometric(crop, template, H, None, design=design)
         if fit is None:
             break
         resid, valid = fit[2], fit[3]
@@ -793,11 +837,11 @@ def _run_ecc(template: np.ndarray, strip: np.ndarray, crop: np.ndarray, src: np.
         if not bad.any():
             break
         # The mask lives in the photo's frame: push the bad template pixels through the warp.
-        bad_photo = cv2.warpPerspective(bad.astype(np.uint8) * 255, W.astype(np.float64), (crop.shape[1], crop.shape[0]),
+        bad_photo = cv2.warpPerspective(bad.astype(np.uint8) * 255, H, (crop.shape[1], crop.shape[0]),
                                         flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
         bad_photo = cv2.dilate(bad_photo, np.ones((3, 3), np.uint8))
         mask = (bad_photo == 0).astype(np.uint8)
-    W64 = W.astype(np.float64)
+    W64 = _as_homography(W)
     refined = cv2.perspectiveTransform(src.reshape(-1, 1, 2), W64).reshape(4, 2)
     shift = float(np.max(np.linalg.norm(refined - start, axis=1)))
     if not (correlation >= MIN_CORRELATION and shift <= MAX_SHIFT_CELLS * cell_px and _convex(refined)):

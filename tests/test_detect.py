@@ -318,6 +318,14 @@ def test_a_small_read_that_only_a_shadow_brings_under_its_bar_must_clear_it_with
     assert detector.measure(scene.gray, quad, 15, require_fit=0.15) is None
     clearance = refine.SHADOW_CLEARANCE
     monkeypatch.setattr(refine, "SHADOW_CLEARANCE", 1.0)
+    # aligned by an affine map, as prints under 16 px are (refine.AFFINE_MAX_SIDE_PX), it stays
+    # over its bar in any edge; the clearance is for those a homography aligns (the affine map's
+    # fallback), as this one was before
+    assert detector.measure(scene.gray, quad, 15, require_fit=0.15) is None
+    monkeypatch.setattr(refine, "AFFINE_MAX_SIDE_PX", 0.0)
+    monkeypatch.setattr(refine, "SHADOW_CLEARANCE", clearance)
+    assert detector.measure(scene.gray, quad, 15, require_fit=0.15) is None
+    monkeypatch.setattr(refine, "SHADOW_CLEARANCE", 1.0)
     read = detector.measure(scene.gray, quad, 15, require_fit=0.15)
     assert read is not None and clearance * bar < read.fit_residual <= bar
     monkeypatch.setattr(refine, "SHADOW_REACH", 0.0)  # and no shadow's edge at all: over the bar

@@ -37,9 +37,13 @@ def jitter(corners, amount, seed):
 @pytest.mark.parametrize("white, quiet", [(95.0, 2.0), (235.0, 1.0)])
 def test_centre_within_a_twentieth_of_a_pixel(side, white, quiet):
     errors = []
+    # one camera for every size: a print's perspective grows with its side in pixels (it is
+    # foreshortened by side x sin(tilt) / focal length from one side to the other), here 7 % at
+    # 55 px, a lens of about 430 px focal length 35 degrees off the vertical
+    tilt = (0.06 * side / 55, -0.04 * side / 55)
     for k in range(4):
         centre = (59.5 + 0.37 * k, 60.2 - 0.23 * k)
-        img, truth = patch(side, centre, 3 + 7 * k, white=white, quiet=quiet, rotation=13 + 71 * k, seed=k)
+        img, truth = patch(side, centre, 3 + 7 * k, white=white, quiet=quiet, rotation=13 + 71 * k, tilt=tilt, seed=k)
         rough = jitter(truth.corners, 0.4 * side / 5, seed=k)  # up to 0.4 of a cell off
         a = align_marker(img, rough, marker_cells("DICT_3X3_32", truth.marker_id))
         assert a.refined
@@ -49,6 +53,36 @@ def test_centre_within_a_twentieth_of_a_pixel(side, white, quiet):
         assert a.correlation > 0.95 and a.residual < 0.1
         assert a.contrast == pytest.approx(white - 20.0, rel=0.15)
     assert max(errors) < 0.05, errors
+
+
+def test_small_prints_are_placed_better_by_an_affine_map_than_by_a_homography(monkeypatch):
+    # 10-15.5 px prints as a drone camera sees them: foreshortened by at most 0.4 % along each
+    # axis (16 px seen 30 degrees off the vertical with f = 1100 px: 0.7 %), blurred by 0.7-1.3 px
+    rng = np.random.default_rng(5)
+    prints = []
+    for k in range(24):
+        side, blur, tilt = rng.uniform(10, 15.5), rng.uniform(0.7, 1.3), tuple(rng.uniform(-0.004, 0.004, 2))
+        img, truth = patch(side, (59.5 + rng.uniform(-0.5, 0.5), 60.2 + rng.uniform(-0.5, 0.5)), int(rng.integers(0, 32)),
+                           white=float(rng.choice([95.0, 235.0])), quiet=float(rng.choice([1.0, 2.0])),
+                           rotation=rng.uniform(0, 90), tilt=tilt, blur=blur, seed=k)
+        prints.append((img, truth, jitter(truth.corners, 0.3 * side / 5, seed=k)))
+
+    def errors():
+        out = []
+        for img, truth, rough in prints:
+            a = align_marker(img, rough, marker_cells("DICT_3X3_32", truth.marker_id))
+            assert a.refined
+            out.append(np.hypot(*np.subtract(quad_centre(a.corners), truth.centre)))
+        return np.array(out), a
+
+    affine, last = errors()
+    q = last.corners  # an affine map keeps the square a parallelogram
+    assert np.allclose(q[0] + q[2], q[1] + q[3], atol=1e-6)
+    monkeypatch.setattr(refine, "AFFINE_MAX_SIDE_PX", 0.0)  # every print by a homography, as before
+    homography, _ = errors()
+    assert np.median(affine) < 0.8 * np.median(homography), (np.median(affine), np.median(homography))
+    assert np.sqrt(np.mean(affine ** 2)) < np.sqrt(np.mean(homography ** 2))
+    assert np.max(affine) < 0.1
 
 
 @pytest.mark.parametrize("white, quiet", [(95.0, 2.0), (235.0, 1.0)])

@@ -296,6 +296,7 @@ def test_small_reads_must_fit_closer_so_texture_of_their_size_reads_as_no_id(mon
     # SMALL_SIDE_PX get SMALL_MISFIT_FACTOR of the misfit bar; no true marker may be lost by it
     drone = Detector(build_config(dictionary=99))
     scenes = [_scene(seed, lookalikes=20, n_markers=6, side_px=(9.5, 12), blur_sigma=0.5) for seed in range(16)]
+    small_share = detect.SMALL_MISFIT_FACTOR
 
     def reads():
         found = false = 0
@@ -318,8 +319,17 @@ def test_small_reads_must_fit_closer_so_texture_of_their_size_reads_as_no_id(mon
     found, false = reads()
     monkeypatch.setattr(detect, "SMALL_MISFIT_FACTOR", 1.0)
     found_without, false_without = reads()
-    assert found == found_without == 96
-    assert false_without >= false + 4, (false, false_without)  # 7 -> 2 on OpenCV 5.1, 9 -> 4 on 4.8
+    # prints this small are aligned by an affine map (refine.AFFINE_MAX_SIDE_PX), which leaves a
+    # patch of texture less freedom to fit an id than a homography did: 1 false read without the
+    # share, 0 with it (OpenCV 5.1). Aligned by a homography, as prints of 16 px and more are
+    # and as a small one is where the affine map fails, the share takes 9 -> 3 (5.1)
+    monkeypatch.setattr(refine, "AFFINE_MAX_SIDE_PX", 0.0)
+    found_homography_without, false_homography_without = reads()
+    monkeypatch.setattr(detect, "SMALL_MISFIT_FACTOR", small_share)
+    found_homography, false_homography = reads()
+    assert found == found_without == found_homography == found_homography_without == 96
+    assert false == 0 and false_without <= false_homography, (false, false_without, false_homography)
+    assert false_homography_without >= false_homography + 4, (false_homography, false_homography_without)
 
 
 def _spot_lookalikes_scene(seed):
@@ -373,20 +383,31 @@ def test_small_spot_like_reads_get_a_tighter_bar_and_no_shadow_so_light_spots_re
     scenes = [_spot_lookalikes_scene(seed) for seed in range(12)]
 
     def reads():
-        found = false = 0
+        """(markers within 0.2 px, reads of an id with no such marker within 2 px: look-alikes, reads
+        of a marker 0.2-2 px off, and how far off the worst of those is)"""
+        found = lookalike = off = 0
+        worst = 0.0
         for gray, view in scenes:
-            good, wrong = _matches(drone.detect(gray).detections, view)
-            found, false = found + len(good), false + len(wrong)
-        return found, false
+            truth = {m.marker_id: m.centre for m in view.visible_markers()}
+            for d in drone.detect(gray).detections:
+                c = truth.get(d.marker_id)
+                e = float(np.hypot(d.col - c[0], d.row - c[1])) if c is not None else np.inf
+                found, off, lookalike = found + (e < 0.2), off + (0.2 <= e < 2), lookalike + (e >= 2)
+                worst = max(worst, e) if 0.2 <= e < 2 else worst
+        return found, lookalike, off, worst
 
-    found, false = reads()
+    found, lookalike, off, worst = reads()
     monkeypatch.setattr(detect, "SMALL_SPOT_SIDE_PX", 0.0)  # spot-like reads as at any size
-    found_before, false_before = reads()
-    # false reads 5 -> 1 on OpenCV 5.1 and 4.8 (7 -> 1 and 6 -> 1 before the rounds in a shadow
-    # could start from OpenCV's corners, refine._realign_in_shadow); true markers 27 -> 25 on
-    # 5.1, 27 = 27 on 4.8
-    assert false <= 2 and false_before >= false + 4, (false, false_before)
-    assert found >= found_before - 2, (found, found_before)
+    found_before, lookalike_before, off_before, _ = reads()
+    # no light spot reads as an id with the rule, 1 does without it (OpenCV 5.1; 2 when prints
+    # under 16 px were aligned by a homography, before refine.AFFINE_MAX_SIDE_PX). What it costs:
+    # 23 markers within 0.2 px and 2 more within 0.25 px, against 26 and 4 more up to 2 px
+    # without it (by a homography: 25 and one 0.69 px off, against 27 and 3). Before, reads 0.2
+    # px off counted as false reads here: 5 -> 1 with the homography, 5 -> 2 with the affine map
+    assert lookalike == 0 and lookalike_before >= 1, (lookalike, lookalike_before)
+    assert found >= found_before - 3, (found, found_before)
+    assert found + off >= found_before + off_before - 5, (found, off, found_before, off_before)
+    assert off <= 2 and worst < 0.3, (off, worst)
 
 
 def _print_across_a_shadows_edge(k, shadow=True):
