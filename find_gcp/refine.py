@@ -357,7 +357,7 @@ def align_marker(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, *, bo
     """
     quad = np.asarray(corners, dtype=np.float64).reshape(4, 2)
     n = int(cells.shape[0])
-    side = float(np.mean(np.linalg.norm(quad - np.roll(quad, -1, axis=0), axis=1)))
+    side = _mean_side(quad)
     cell_px = side / n
     unrefined = Alignment(quad, False, math.nan, math.nan, math.nan, 0.0)
     if not (cell_px > 0.5 and np.all(np.isfinite(quad))):
@@ -781,10 +781,16 @@ def _completed(quad: np.ndarray, k: int) -> np.ndarray:
     return out
 
 
+def _mean_side(quad: np.ndarray) -> float:
+    """Mean side of a (4, 2) quad, pixels (``detect.mean_side`` is the public one; detect imports
+    this module)."""
+    return float(np.mean(np.linalg.norm(quad - np.roll(quad, -1, axis=0), axis=1)))
+
+
 def _affine(quad: np.ndarray) -> bool:
     """Whether a print at ``quad`` (crop pixels) is aligned by an affine map rather than a
     homography: one with sides under :data:`AFFINE_MAX_SIDE_PX`."""
-    return float(np.mean(np.linalg.norm(quad - np.roll(quad, -1, axis=0), axis=1))) < AFFINE_MAX_SIDE_PX
+    return _mean_side(quad) < AFFINE_MAX_SIDE_PX
 
 
 def _as_homography(W: np.ndarray) -> np.ndarray:
@@ -873,7 +879,7 @@ def fitted_blur(gray: np.ndarray, corners: np.ndarray, cells: np.ndarray, border
     reads wrong."""
     quad = np.asarray(corners, dtype=np.float64).reshape(4, 2)
     n = int(cells.shape[0])
-    cell_px = float(np.mean(np.linalg.norm(quad - np.roll(quad, -1, axis=0), axis=1))) / n
+    cell_px = _mean_side(quad) / n
     ladder = [b for b in BLUR_LADDER_PX if b <= max(PHOTO_BLUR_PX, BLUR_MAX_CELLS * cell_px)]
     if len(ladder) < 2 or not np.all(np.isfinite(quad)):
         return PHOTO_BLUR_PX
