@@ -68,8 +68,10 @@ logger = logging.getLogger(__name__)
 #: measured in a tile's light; 38: reads from deep shade checked in their frame's light at the
 #: quad they were read at as well; 39: a frame's light only from steps that could be light;
 #: 40: the blurrier search in the 3x3 set too, in photos whose prints show them blurred;
-#: 41: there from 9 px squares, not 12; 42: prints under 16 px aligned by an affine map)
-CACHE_VERSION = 42
+#: 41: there from 9 px squares, not 12; 42: prints under 16 px aligned by an affine map;
+#: 43: a second-look read dropped where the first pass's dropped id aligns too, and checked in
+#: its frame's light wherever it lies along deep shade's edge)
+CACHE_VERSION = 43
 
 #: (absolute path, size, mtime_ns)
 Identity = Tuple[str, int, int]

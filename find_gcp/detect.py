@@ -597,13 +597,14 @@ class Detector:
         if gray.ndim != 2 or gray.dtype != np.uint8:
             raise ValueError(f"expected an 8-bit grayscale image, got shape {gray.shape} dtype {gray.dtype}")
         corner_list, id_list, rejected, _ = self.aruco_reads(gray)
-        measured = [(quad, self.measure(gray, quad, marker_id, image)) for quad, marker_id in zip(corner_list, id_list)]
-        found = [d for _, d in measured if d is not None]
+        measured = [(quad, int(marker_id), self.measure(gray, quad, marker_id, image))
+                    for quad, marker_id in zip(corner_list, id_list)]
+        found = [d for _, _, d in measured if d is not None]
         if self.config.second_look:
             from .search import blur_must_show, blurred_search_runs
             from .second_look import look_again
 
-            dropped = [quad for quad, d in measured if d is None]
+            dropped = [(quad, marker_id) for quad, marker_id, d in measured if d is None]
             blurred = False  # whether the blurrier template search runs in this photo
             if blurred_search_runs(self):
                 shown = self.photo_blurred(gray, found)

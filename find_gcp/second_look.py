@@ -301,6 +301,10 @@ def _decoded(light: np.ndarray, quads: np.ndarray, dictionary: str, border_bits:
     return reads, border_light
 
 
+#: a quad lies at a marker found already when their centres are within this many of its sides
+NEAR_SIDES = 0.75
+
+
 class _Known:
     """The markers found so far in one photo: their corners, and their centres (k, 2) and mean
     sides (k,) kept as arrays (asked for every candidate, added to rarely)."""
@@ -319,13 +323,37 @@ class _Known:
         self.sides = np.append(self.sides, mean_side(quad))
 
     def near(self, points: np.ndarray) -> bool:
-        """True when the centre of ``points`` (a quad or an outline) lies within 0.75 side of the
-        centre of a marker found already."""
+        """True when the centre of ``points`` (a quad or an outline) lies within
+        :data:`NEAR_SIDES` side of the centre of a marker found already."""
         if not self.quads:
             return False
         centre = np.asarray(points, dtype=np.float64).reshape(-1, 2).mean(axis=0)
         d = np.hypot(*(self.centres - centre).T)
-        return bool(np.any(d < 0.75 * self.sides))
+        return bool(np.any(d < NEAR_SIDES * self.sides))
+
+
+def _another_id_aligns(gray: np.ndarray, detector: "Detector", d: MarkerDetection, dropped: Sequence[Read],
+                       image: str = "") -> bool:
+    """True when ``d`` lies where the first pass read another id and dropped it (``dropped``:
+    quad, id), and that id's template aligns there too, within its cell misfit bar
+    (``Detector.measure`` without the decode margin's bar): the print then reads as either id,
+    and in the 3x3 set one misread cell is another id, so neither is reported. Grey, mildly
+    burnt, blurred print of id 13, 16 px, a shadow's edge across it (strata bench seed 3, photo
+    76): OpenCV reads 13, which fails its margin; the upsampled pass reads id 30, one cell and a
+    quarter turn away, at margin 0.08; both templates align, with worst cells of 0.17-0.21 and 0.19
+    of the contrast. On that bench's 3x3 and DICT_4X4_100 seeds, the 12 true reads of another id
+    where the first pass dropped one are not affected: the dropped id's template aligns at none."""
+    centre = np.asarray(d.centre, dtype=np.float64)
+    for quad, other in dropped:
+        q = np.asarray(quad, dtype=np.float64).reshape(4, 2)
+        if other == d.marker_id or np.hypot(*(q.mean(axis=0) - centre)) >= NEAR_SIDES * d.side_px:
+            continue
+        again = detector.measure(gray, q, int(other), image, check_margin=False)
+        if again is not None and again.fit_residual is not None:
+            logger.debug("%s: marker %d at (%.1f, %.1f) dropped: the first pass's id %d aligns there too",
+                         image or "image", d.marker_id, d.col, d.row, other)
+            return True
+    return False
 
 
 def _tried(marker_id: int, quad: np.ndarray, failed: Sequence[Tuple[int, np.ndarray]]) -> bool:
@@ -446,6 +474,18 @@ def deep_shade_reads(gray: np.ndarray, detector: "Detector", edges: Sequence[Edg
     return reads
 
 
+def _tile_holding(edges: Sequence[EdgeTile], quad: np.ndarray) -> Optional[EdgeTile]:
+    """The edge tile (``find_gcp.deep_shade.shade_edges``) that holds the whole ``quad`` with
+    the most room to spare, or None when none holds it."""
+    if not edges:
+        return None
+    q = np.asarray(quad, dtype=np.float64).reshape(4, 2)
+    lo, hi = q.min(axis=0), q.max(axis=0)
+    room = [min(lo[0] - c0, lo[1] - r0, c1 - 1 - hi[0], r1 - 1 - hi[1]) for (c0, r0, c1, r1) in (t.box for t in edges)]
+    best = int(np.argmax(room))
+    return edges[best] if room[best] >= 0 else None
+
+
 def measured_in_tile(detector: "Detector", edges: Sequence[EdgeTile], quad: np.ndarray, marker_id: int,
                      image: str = "") -> Optional[MarkerDetection]:
     """A read of :data:`~find_gcp.refine.LARGE_SHADOW_SIDE_PX` or more that does not hold up in
@@ -461,15 +501,11 @@ def measured_in_tile(detector: "Detector", edges: Sequence[EdgeTile], quad: np.n
     quad inside a 46 px print of id 9 across an edge, whose one light cell in the sun the tile's
     light left alone, measured as id 14 (``tests/test_deep_shade.py``)."""
     q = np.asarray(quad, dtype=np.float64).reshape(4, 2)
-    if (not edges or mean_side(q) < LARGE_SHADOW_SIDE_PX
-            or dictionaries.spot_like(detector.config.dictionary, int(marker_id))):
+    if mean_side(q) < LARGE_SHADOW_SIDE_PX or dictionaries.spot_like(detector.config.dictionary, int(marker_id)):
         return None
-    lo, hi = q.min(axis=0), q.max(axis=0)
-    room = [min(lo[0] - c0, lo[1] - r0, c1 - 1 - hi[0], r1 - 1 - hi[1]) for (c0, r0, c1, r1) in (t.box for t in edges)]
-    best = int(np.argmax(room))
-    if room[best] < 0:
+    tile = _tile_holding(edges, q)
+    if tile is None:
         return None
-    tile = edges[best]
     origin = np.asarray(tile.box[:2], dtype=np.float64)
     d = detector.measure(tile.relit, q - origin, marker_id, image, require_fit=MAX_FIT_RESIDUAL)
     if d is None:
@@ -482,9 +518,11 @@ def measured_in_tile(detector: "Detector", edges: Sequence[EdgeTile], quad: np.n
 
 def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDetection],
                rejected: Sequence[np.ndarray], image: str = "",
-               dropped: Sequence[np.ndarray] = (), blurred_search: bool = True) -> List[MarkerDetection]:
-    """Markers the first pass missed, measured; see the module text. ``dropped``: the quads of
-    reads the first pass measured and dropped (read in a shadow's light, step 6).
+               dropped: Sequence[Read] = (), blurred_search: bool = True) -> List[MarkerDetection]:
+    """Markers the first pass missed, measured; see the module text. ``dropped``: the reads
+    (quad, id) the first pass measured and dropped: their quads are read in a shadow's light
+    (step 6), and a read here of another id at one of them must not be one that the dropped id's
+    template aligns at too (:func:`_another_id_aligns`).
     ``blurred_search=False`` skips the blurrier template search
     (:func:`find_gcp.search.search_blurred`): ``Detector.detect`` runs it only where the first
     pass's prints do not show the photo sharp, and in the 3x3 set only where they show it
@@ -498,7 +536,7 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
     new: List[MarkerDetection] = []
     failed: List[Tuple[int, np.ndarray]] = []  # (id, quad) of reads that did not align
     # quads read as a wrong id or as none: read again in a shadow's light, last
-    misread: List[np.ndarray] = [np.asarray(q, dtype=np.float64) for q in dropped]
+    misread: List[np.ndarray] = [np.asarray(q, dtype=np.float64) for q, _ in dropped]
     dictionary, border_bits = detector.config.dictionary, detector.border_bits
     half = halved(gray) if min(gray.shape) >= BLOB_MIN_PX else None  # no marker fits (and a 1-pixel photo has no half)
     edges = shade_edges(gray, half)  # a read that does not hold up in the photo is measured in their light
@@ -510,6 +548,8 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
         if d is None:  # across a deep shade's edge or band: in the light of its tile, if one holds it
             d = measured_in_tile(detector, edges, quad, marker_id, image)
             in_frame_light = in_frame_light or d is not None
+        # a read across a deep shade's edge, whichever step read it, holds up in its frame's light
+        in_frame_light = in_frame_light or _tile_holding(edges, quad) is not None
         if d is not None and in_frame_light and _frame_reads_other(gray, d, quad, dictionary, border_bits):
             d = None
         if d is None:
@@ -520,6 +560,8 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
 
     def keep(d: MarkerDetection) -> bool:  # unless a marker accepted before lies there
         if known.near(np.asarray(d.corners)):
+            return False
+        if _another_id_aligns(gray, detector, d, dropped, image):
             return False
         new.append(d)
         known.add(np.asarray(d.corners, dtype=np.float64))

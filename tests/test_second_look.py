@@ -498,6 +498,58 @@ def test_markers_misread_across_a_shadows_edge_are_found(monkeypatch):
     assert with_shadow_reads >= found() + 4
 
 
+def _strata_scene(k, seed, full_shade=False):
+    """Photo ``k`` of the strata bench's 3x3 set (``bench/detect_strata.py``), in its default
+    half shade or, with ``full_shade``, in the full shade of trees with ragged edges."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+    import detect_strata as strata
+
+    shade = ((0.8, 0.93), strata.SIDE_BINS, True) if full_shade else ()
+    return strata.make_scene((k, seed, "DICT_3X3_32", (1600, 1200), None, False) + shade)
+
+
+def _reads_at(detections, truth):
+    return [d for d in detections if np.hypot(d.col - truth.centre[0], d.row - truth.centre[1]) < 0.5 * truth.side_px]
+
+
+def test_a_print_that_the_dropped_ids_template_fits_too_is_not_read_as_another_id(monkeypatch):
+    # photo 76 of the strata bench, seed 3: a grey, mildly burnt, blurred 16 px print of id 13
+    # with a shadow's edge across it. OpenCV reads 13, which fails its decode margin; the
+    # upsampled pass reads id 30 there (one cell and a quarter turn from 13) and its template
+    # aligns within its bars, but so does 13's
+    scene = _strata_scene(76, 3)
+    truth = next(t for t in scene.truths if t.marker_id == 13)
+    assert truth.shadow == "edge across" and 15 < truth.side_px < 17
+    drone = Detector(build_config(dictionary=99))
+    reads = _reads_at(drone.detect(scene.gray).detections, truth)
+    assert all(d.marker_id == 13 for d in reads)
+    for d in reads:  # the template search, left the print, finds its own id
+        assert np.hypot(d.col - truth.centre[0], d.row - truth.centre[1]) < 0.2
+    monkeypatch.setattr(second_look, "_another_id_aligns", lambda *args: False)
+    assert 30 in [d.marker_id for d in _reads_at(drone.detect(scene.gray).detections, truth)]
+
+
+def test_a_read_across_a_deep_shades_edge_holds_up_in_its_frames_light_whichever_step_read_it():
+    # photo 45 of the full-shade bench with ragged edges (seed 1): a white, blurred 35 px print of
+    # id 1 across the wandering edge of a tree's shade, its one light cell in the shade. On OpenCV
+    # 5.1 the last step (quads read in a shadow's light) reads this quad as id 26, that cell dark,
+    # and 26's template aligns in the photo within its bars; read in its frame's light at its
+    # measured corners, the print is id 1
+    scene = _strata_scene(45, 1, full_shade=True)
+    truth = next(t for t in scene.truths if t.marker_id == 1 and t.shadow == "edge across" and t.side_px > 30)
+    drone = Detector(build_config(dictionary=99))
+    assert 26 not in [d.marker_id for d in _reads_at(drone.detect(scene.gray).detections, truth)]
+    quad = np.array([[669.0, 127.0], [698.0, 110.0], [714.8, 139.1], [685.8, 156.1]])
+    read = drone.measure(scene.gray, quad, 26, require_fit=second_look.MAX_FIT_RESIDUAL)
+    if cv2.__version__ >= "5":  # OpenCV 4.8 renders the photo a little differently: 26 does not align
+        assert read is not None
+    if read is not None:
+        assert second_look._frame_reads_other(scene.gray, read, quad, "DICT_3X3_32", 1)
+        assert [r[1] for r in reads_in_shadow(scene.gray, [np.asarray(read.corners)], "DICT_3X3_32", 1)] == [1]
+
+
 def test_a_failed_read_is_not_aligned_again_from_nearly_the_same_quad():
     # OpenCV rejects one look-alike once per threshold window and its blob adds more outlines:
     # the same id from corners a pixel or two apart is the same failure, anything else is not
