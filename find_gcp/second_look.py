@@ -76,7 +76,10 @@ So, when ``DetectorConfig.second_look`` is on, after the first pass:
 A read from the second look counts only when the marker's template then aligns to the photo
 (``find_gcp.refine``, with the stone masked out) with a residual of at most
 :data:`MAX_FIT_RESIDUAL`, and it meets the same decode-margin bar as OpenCV's reads (the
-template search's reads their own template margin instead).
+template search's reads their own template margin instead). A read that lies in a tile along
+deep shade's edge must read as its id in its frame's light too, whichever step read it; and a
+read of another id where OpenCV's read was dropped does not count when the dropped id's template
+aligns there as well (:func:`_another_id_aligns`): the print reads as either.
 """
 
 from __future__ import annotations
@@ -341,8 +344,10 @@ def _another_id_aligns(gray: np.ndarray, detector: "Detector", d: MarkerDetectio
     burnt, blurred print of id 13, 16 px, a shadow's edge across it (strata bench seed 3, photo
     76): OpenCV reads 13, which fails its margin; the upsampled pass reads id 30, one cell and a
     quarter turn away, at margin 0.08; both templates align, with worst cells of 0.17-0.21 and 0.19
-    of the contrast. On that bench's 3x3 and DICT_4X4_100 seeds, the 12 true reads of another id
-    where the first pass dropped one are not affected: the dropped id's template aligns at none."""
+    of the contrast. On the bench's 3x3 seeds 1-5, full and ragged full shade seed 1 and
+    DICT_4X4_100 seed 1 (OpenCV 5.1), the 12 true reads of another id where the first pass
+    dropped one are not affected: the dropped id's template aligns at none of them. Its
+    template is aligned again only where such a read lies."""
     centre = np.asarray(d.centre, dtype=np.float64)
     for quad, other in dropped:
         q = np.asarray(quad, dtype=np.float64).reshape(4, 2)
