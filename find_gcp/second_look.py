@@ -87,7 +87,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 from functools import lru_cache
-from typing import TYPE_CHECKING, List, Optional, Sequence, Tuple
+from typing import TYPE_CHECKING, Dict, List, Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
@@ -336,7 +336,7 @@ class _Known:
 
 
 def _another_id_aligns(gray: np.ndarray, detector: "Detector", d: MarkerDetection, dropped: Sequence[Read],
-                       image: str = "") -> bool:
+                       image: str = "", aligned: Optional[Dict[int, bool]] = None) -> bool:
     """True when ``d`` lies where the first pass read another id and dropped it (``dropped``:
     quad, id), and that id's template aligns there too, within its cell misfit bar
     (``Detector.measure`` without the decode margin's bar): the print then reads as either id,
@@ -347,14 +347,18 @@ def _another_id_aligns(gray: np.ndarray, detector: "Detector", d: MarkerDetectio
     of the contrast. On the bench's 3x3 seeds 1-5, full and ragged full shade seed 1 and
     DICT_4X4_100 seed 1 (OpenCV 5.1), the 12 true reads of another id where the first pass
     dropped one are not affected: the dropped id's template aligns at none of them. Its
-    template is aligned again only where such a read lies."""
+    template is aligned again only where such a read lies; ``aligned`` (dropped read's index:
+    whether it aligns), when given, keeps the answers for the photo's later reads."""
+    aligned = {} if aligned is None else aligned
     centre = np.asarray(d.centre, dtype=np.float64)
-    for quad, other in dropped:
+    for k, (quad, other) in enumerate(dropped):
         q = np.asarray(quad, dtype=np.float64).reshape(4, 2)
         if other == d.marker_id or np.hypot(*(q.mean(axis=0) - centre)) >= NEAR_SIDES * d.side_px:
             continue
-        again = detector.measure(gray, q, int(other), image, check_margin=False)
-        if again is not None and again.fit_residual is not None:
+        if k not in aligned:
+            again = detector.measure(gray, q, int(other), image, check_margin=False)
+            aligned[k] = again is not None and again.fit_residual is not None
+        if aligned[k]:
             logger.debug("%s: marker %d at (%.1f, %.1f) dropped: the first pass's id %d aligns there too",
                          image or "image", d.marker_id, d.col, d.row, other)
             return True
@@ -542,6 +546,7 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
     failed: List[Tuple[int, np.ndarray]] = []  # (id, quad) of reads that did not align
     # quads read as a wrong id or as none: read again in a shadow's light, last
     misread: List[np.ndarray] = [np.asarray(q, dtype=np.float64) for q, _ in dropped]
+    aligned: Dict[int, bool] = {}  # whether the template of dropped read k aligns at its quad
     dictionary, border_bits = detector.config.dictionary, detector.border_bits
     half = halved(gray) if min(gray.shape) >= BLOB_MIN_PX else None  # no marker fits (and a 1-pixel photo has no half)
     edges = shade_edges(gray, half)  # a read that does not hold up in the photo is measured in their light
@@ -553,9 +558,7 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
         if d is None:  # across a deep shade's edge or band: in the light of its tile, if one holds it
             d = measured_in_tile(detector, edges, quad, marker_id, image)
             in_frame_light = in_frame_light or d is not None
-        # a read across a deep shade's edge, whichever step read it, holds up in its frame's light
-        in_frame_light = in_frame_light or _tile_holding(edges, quad) is not None
-        if d is not None and in_frame_light and _frame_reads_other(gray, d, quad, dictionary, border_bits):
+        if d is not None and not holds_up(d, quad, in_frame_light):
             d = None
         if d is None:
             failed.append((marker_id, np.asarray(quad, dtype=np.float64)))
@@ -563,10 +566,21 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
             return False
         return keep(d)
 
+    def holds_up(d: MarkerDetection, quad: np.ndarray, in_frame_light: bool = False) -> bool:
+        # a read made in a deep shade's light, or lying across its edge whichever step read it,
+        # must read as its id in the light its frame shows in the photo
+        if not (in_frame_light or _tile_holding(edges, quad) is not None):
+            return True
+        return not _frame_reads_other(gray, d, quad, dictionary, border_bits)
+
+    def keep_searched(d: Optional[MarkerDetection]) -> None:  # a template search's read, if it holds up
+        if d is not None and holds_up(d, np.asarray(d.corners, dtype=np.float64)):
+            keep(d)
+
     def keep(d: MarkerDetection) -> bool:  # unless a marker accepted before lies there
         if known.near(np.asarray(d.corners)):
             return False
-        if _another_id_aligns(gray, detector, d, dropped, image):
+        if _another_id_aligns(gray, detector, d, dropped, image, aligned):
             return False
         new.append(d)
         known.add(np.asarray(d.corners, dtype=np.float64))
@@ -615,18 +629,14 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
     for read in doubtful:  # judged as read where its half-light cells make no rival id; else, or failing, searched
         if known.near(read.corners) or (not read.rivals and accept(read.corners, read.marker_id)):
             continue
-        d = search_square(gray, read.corners, detector, image, blurred)
-        if d is not None:
-            keep(d)
+        keep_searched(search_square(gray, read.corners, detector, image, blurred))
     quads = [q for q in paper_quads(gray, regions, known.quads) if not known.near(q)]
     for quad, read in zip(quads, read_quads(gray, quads, dictionary, border_bits)):
         if read is not None and not known.near(quad):
             accept(*read)
     for quad in quads:  # what no threshold read there: the template search (find_gcp.search)
         if not known.near(quad):
-            d = search_outline(gray, quad, detector, image, blurred)
-            if d is not None:
-                keep(d)
+            keep_searched(search_outline(gray, quad, detector, image, blurred))
     # a blurred print whose paper did not outline (find_gcp.search.search_blurred), where ink meets
     # paper and no marker was found: on a 20 MP survey photo the squares OpenCV rejected are in
     # texture, and none is searched
@@ -635,9 +645,7 @@ def look_again(gray: np.ndarray, detector: "Detector", found: Sequence[MarkerDet
         c, r = quad.mean(axis=0)
         inside = (boxes[:, 0] <= c) & (c <= boxes[:, 2]) & (boxes[:, 1] <= r) & (r <= boxes[:, 3])
         if inside.any() and not known.near(quad):
-            d = search_blurred(gray, quad, detector, image)
-            if d is not None:
-                keep(d)
+            keep_searched(search_blurred(gray, quad, detector, image))
     # what a shadow's edge misread or left unread (reads_in_shadow): reads, outlines and squares
     # that failed above, and the first pass's dropped reads
     again = [q for q in misread if mean_side(q) >= MIN_SIDE_PX and not known.near(q)]
