@@ -15,6 +15,8 @@ from find_gcp.synthetic.markers import MarkerSpec
 from find_gcp.synthetic.scene import render_marker_patch, render_view
 from find_gcp.types import MarkerDetection
 
+from strata_scenes import strata_scene
+
 
 def gray(view):
     return cv2.cvtColor(view.image, cv2.COLOR_BGR2GRAY)
@@ -280,13 +282,7 @@ def test_a_read_that_neither_aligns_nor_fits_at_opencvs_corners_is_dropped(monke
     # inside a grey look-alike's dark square, around its one light square spot, and reads id 17
     # there; the template does not align (it moves 8 px towards the dark square's own edges) and
     # misfits 6 times the contrast at OpenCV's corners
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
-    import detect_strata as strata
-
-    scene = strata.make_scene((114, 1, "DICT_4X4_100", (1600, 1200), None, False))
+    scene = strata_scene(114, 1, "DICT_4X4_100")
     quad = np.array([[289.0, 632.0], [319.0, 620.0], [329.0, 649.0], [299.0, 660.0]])
     assert not any(np.hypot(*np.subtract(t.centre, quad.mean(axis=0))) < 30 for t in scene.truths)  # no marker there
     detector = Detector(build_config(dictionary="DICT_4X4_100"))
@@ -302,15 +298,9 @@ def test_a_small_read_that_only_a_shadow_brings_under_its_bar_must_clear_it_with
     # template by more than its bar; the best of the shadow's edges, aligned again in it, brings
     # it to 0.97 of the bar. An edge picked among 56 to fit that cell always helps some, so a read
     # under 16 px that needs it must clear SHADOW_CLEARANCE of the bar
-    import sys
-    from pathlib import Path
-
     from find_gcp import refine
 
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
-    import detect_strata as strata
-
-    scene = strata.make_scene((175, 1, "DICT_3X3_32", (1600, 1200), None, True))
+    scene = strata_scene(175, 1, negative=True)
     assert scene.negative and not scene.truths
     quad = np.array([[1367.0, 751.0], [1376.0, 756.0], [1371.0, 763.0], [1363.0, 758.0]])  # OpenCV's outline
     detector = Detector(build_config(dictionary=99))

@@ -15,6 +15,7 @@ from find_gcp.synthetic.effects import Effects, Shadow
 from find_gcp.synthetic.scene import render_marker_patch
 
 from edge_prints import print_across_a_band, print_across_an_edge
+from strata_scenes import strata_scene
 
 SAMPLES = Path(__file__).resolve().parent.parent / "samples"
 
@@ -498,18 +499,6 @@ def test_markers_misread_across_a_shadows_edge_are_found(monkeypatch):
     assert with_shadow_reads >= found() + 4
 
 
-def _strata_scene(k, seed, full_shade=False):
-    """Photo ``k`` of the strata bench's 3x3 set (``bench/detect_strata.py``), in its default
-    half shade or, with ``full_shade``, in the full shade of trees with ragged edges."""
-    import sys
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
-    import detect_strata as strata
-
-    shade = ((0.8, 0.93), strata.SIDE_BINS, True) if full_shade else ()
-    return strata.make_scene((k, seed, "DICT_3X3_32", (1600, 1200), None, False) + shade)
-
-
 def _reads_at(detections, truth):
     return [d for d in detections if np.hypot(d.col - truth.centre[0], d.row - truth.centre[1]) < 0.5 * truth.side_px]
 
@@ -519,7 +508,7 @@ def test_a_print_that_the_dropped_ids_template_fits_too_is_not_read_as_another_i
     # with a shadow's edge across it. OpenCV reads 13, which fails its decode margin; the
     # upsampled pass reads id 30 there (one cell and a quarter turn from 13) and its template
     # aligns within its bars, but so does 13's
-    scene = _strata_scene(76, 3)
+    scene = strata_scene(76, 3)
     truth = next(t for t in scene.truths if t.marker_id == 13)
     assert truth.shadow == "edge across" and 15 < truth.side_px < 17
     drone = Detector(build_config(dictionary=99))
@@ -537,7 +526,7 @@ def test_a_read_across_a_deep_shades_edge_holds_up_in_its_frames_light_whichever
     # 5.1 the last step (quads read in a shadow's light) reads this quad as id 26, that cell dark,
     # and 26's template aligns in the photo within its bars; read in its frame's light at its
     # measured corners, the print is id 1
-    scene = _strata_scene(45, 1, full_shade=True)
+    scene = strata_scene(45, 1, full_shade=True)
     truth = next(t for t in scene.truths if t.marker_id == 1 and t.shadow == "edge across" and t.side_px > 30)
     drone = Detector(build_config(dictionary=99))
     assert 26 not in [d.marker_id for d in _reads_at(drone.detect(scene.gray).detections, truth)]
