@@ -166,6 +166,8 @@ def _frame_reads_other(gray: np.ndarray, d: MarkerDetection, quad: np.ndarray, d
     (full-shade bench seed 1 rendered on OpenCV 4.8). Checked at both, that print and another of
     id 9 in the photo are found, and the 3x3 and DICT_4X4_100 benches' other reads are unchanged."""
     quads = [np.asarray(d.corners, dtype=np.float64), np.asarray(quad, dtype=np.float64).reshape(4, 2)]
+    if np.array_equal(*quads):  # a template search's read is checked at its corners alone
+        quads = quads[:1]
     for read in reads_in_shadow(gray, quads, dictionary, border_bits):
         if read is not None and read[1] != d.marker_id:
             logger.debug("read %d at (%.1f, %.1f) dropped: its frame's light reads id %d", d.marker_id, d.col, d.row,

@@ -513,9 +513,8 @@ def test_a_print_that_the_dropped_ids_template_fits_too_is_not_read_as_another_i
     assert truth.shadow == "edge across" and 15 < truth.side_px < 17
     drone = Detector(build_config(dictionary=99))
     reads = _reads_at(drone.detect(scene.gray).detections, truth)
-    assert all(d.marker_id == 13 for d in reads)
-    for d in reads:  # the template search, left the print, finds its own id
-        assert np.hypot(d.col - truth.centre[0], d.row - truth.centre[1]) < 0.2
+    assert [d.marker_id for d in reads] == [13]  # the template search, left the print, finds its own id
+    assert np.hypot(reads[0].col - truth.centre[0], reads[0].row - truth.centre[1]) < 0.2
     monkeypatch.setattr(second_look, "_another_id_aligns", lambda *args: False)
     assert 30 in [d.marker_id for d in _reads_at(drone.detect(scene.gray).detections, truth)]
 
